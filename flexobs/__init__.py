@@ -7,8 +7,11 @@ robots" on Pinocchio models of the rigid links. Data flows one way:
     replay (flexobs.viewer), CLI
 """
 
-from . import models
-from .controller import Controller, FeedforwardController, TrackingController, ZeroController
+import sys
+
+from . import estimators, io, model, simulation
+from .model import registry as models
+from .simulation.controller import Controller, FeedforwardController, TrackingController, ZeroController
 from .errors import (
     FlexobsError,
     GainError,
@@ -22,19 +25,28 @@ from .errors import (
     SimulationError,
     URDFError,
 )
-from .gains import ObserverGains, ObserverMatrices
-from .observer import Observer
-from .reference import (
+from .estimators.gains import ObserverGains, ObserverMatrices
+from .estimators.observer import Observer
+from .model.reference import (
     CallableReference,
     ConstantReference,
     Reference,
     SampledReference,
     SigmoidReference,
 )
-from .results import SimulationResult, load_result
-from .robot import ElasticRobot
-from .simulation import ClosedLoop, simulate
+from .io.results import SimulationResult, load_result
+from .model.robot import ElasticRobot
+from .simulation.closed_loop import ClosedLoop, simulate
 from .viewer import ReplayScene, build_scene, replay
+
+# flexobs.paper imports the whole stack (examples run simulations), so it comes last.
+from . import paper  # noqa: E402
+from .paper import examples  # noqa: E402
+
+# The 0.1 module paths of the public API keep working: ``import flexobs.models`` and
+# ``from flexobs.examples import example1`` find these modules at their new places.
+sys.modules[__name__ + ".models"] = models
+sys.modules[__name__ + ".examples"] = examples
 
 __version__ = "0.1.0"
 
@@ -67,8 +79,14 @@ __all__ = [
     "URDFError",
     "ZeroController",
     "build_scene",
+    "estimators",
+    "examples",
+    "io",
     "load_result",
+    "model",
     "models",
+    "paper",
     "replay",
     "simulate",
+    "simulation",
 ]

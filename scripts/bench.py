@@ -46,9 +46,9 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 import scipy  # noqa: E402
 
-from flexobs.examples import example2_setup  # noqa: E402
-from flexobs.literal import LiteralObserver  # noqa: E402
-from flexobs.simulation import ClosedLoop  # noqa: E402
+from flexobs.paper.examples import example2_setup  # noqa: E402
+from flexobs.estimators.literal import LiteralObserver  # noqa: E402
+from flexobs.simulation.closed_loop import ClosedLoop  # noqa: E402
 
 #: Largest allowed ratio to a bare ABA call, per benchmark name.
 TARGETS = {"Observer.derivative_unchecked": 4.0}
@@ -200,7 +200,7 @@ def measure(repeat: int, calls: int) -> dict:
 
 def time_reproduction() -> dict:
     """Wall time [s] of the paper's runs: Example 1 for P1 = 1, 10, 30, Example 2 cases 1-3."""
-    from flexobs.examples import EXAMPLE1_P1, example1, example2
+    from flexobs.paper.examples import EXAMPLE1_P1, example1, example2
 
     runs = {}
     started_all = time.perf_counter()

@@ -15,7 +15,7 @@ from flexobs import (
     ZeroController,
     simulate,
 )
-from flexobs.controller import _two_mass_lqr
+from flexobs.simulation.controller import _two_mass_lqr
 
 
 def _desired_state(controller, t=0.0):

@@ -23,7 +23,7 @@ import pytest
 
 import flexobs
 from flexobs import Observer, ObserverGains, SigmoidReference
-from flexobs.literal import LiteralObserver
+from flexobs.estimators.literal import LiteralObserver
 
 RTOL = 1e-10  # see the module docstring
 DRAWS = 25

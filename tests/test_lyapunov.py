@@ -20,7 +20,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from flexobs import ElasticRobot, ObserverGains
-from flexobs.observer import Observer
+from flexobs.estimators.observer import Observer
 
 TESTS_DIR = Path(__file__).resolve().parent
 if str(TESTS_DIR) not in sys.path:  # the random gains and states live beside this file

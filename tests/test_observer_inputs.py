@@ -28,7 +28,7 @@ from flexobs import (
     ZeroController,
     simulate,
 )
-from flexobs.examples import example1_setup, example2_setup
+from flexobs.paper.examples import example1_setup, example2_setup
 
 N = 6  # joints of the PUMA 560
 ARRAYS = ("t", "x", "x_hat", "u", "reference", "xi")

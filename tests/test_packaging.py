@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from flexobs.elastic_params import tomllib
+from flexobs.model.elastic_params import tomllib
 
 ROOT = Path(__file__).resolve().parent.parent
 

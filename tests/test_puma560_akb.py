@@ -22,7 +22,7 @@ import pytest
 import scipy.linalg
 
 import flexobs
-from flexobs.elastic_params import tomllib
+from flexobs.model.elastic_params import tomllib
 
 TESTS_DIR = Path(__file__).resolve().parent
 REPO_ROOT = TESTS_DIR.parent

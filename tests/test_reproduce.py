@@ -14,10 +14,10 @@ import sys
 import numpy as np
 import pytest
 
-from flexobs.examples import EXAMPLE1_P1
-from flexobs.reproduce import example1_runs, example2_runs, reproduce
-from flexobs.results import SimulationResult
-from flexobs.summary import summarise
+from flexobs.paper.examples import EXAMPLE1_P1
+from flexobs.paper.reproduce import example1_runs, example2_runs, reproduce
+from flexobs.io.results import SimulationResult
+from flexobs.paper.summary import summarise
 
 J_L = 0.4  # link inertia of Example 1 [kg·m²]
 K1 = 100.0  # k1 of both examples [1/s]
@@ -113,7 +113,7 @@ def test_cli_example1_runs_and_bad_input_is_one_line(tmp_path):
 
 def test_the_two_readings_of_the_initial_estimate():
     """NOTES.md: literally x̃2(0) = x2(0) - 0.01 = -0.5 - 0.01; read as a velocity, -0.01."""
-    from flexobs.examples import example1
+    from flexobs.paper.examples import example1
 
     literal = example1(1.0, t_final=0.5)
     velocity = example1(1.0, t_final=0.5, x_hat0_reading="velocity")
@@ -125,7 +125,7 @@ def test_the_two_readings_of_the_initial_estimate():
 
 def test_output_feedback_tracks_and_converges():
     """The tracking controller fed with the observer's estimates (Section 2 of the paper)."""
-    from flexobs.examples import example2
+    from flexobs.paper.examples import example2
 
     result = example2(1, t_final=4.0, feedback="estimate")
     assert result.error_norm[-1] < 1e-3 * result.error_norm[0]

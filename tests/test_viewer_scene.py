@@ -24,7 +24,7 @@ from flexobs.errors import (
     ResultFileError,
     URDFError,
 )
-from flexobs.results import SimulationResult
+from flexobs.io.results import SimulationResult
 from flexobs.viewer import GHOST_COLOR, TRUE_COLOR, build_scene, replay
 
 TESTS_DIR = Path(__file__).resolve().parent

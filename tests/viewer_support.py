@@ -15,7 +15,7 @@ import numpy as np
 import umsgpack
 
 import flexobs
-from flexobs.results import SimulationResult
+from flexobs.io.results import SimulationResult
 
 REPO = Path(__file__).resolve().parent.parent
 MAX_SHARE_SIZE = 5e6  # [bytes], the limit for the page of Example 2

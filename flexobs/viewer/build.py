@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import models
+from ..model import registry as models
 from ..errors import ReplayError, ResultFileError
-from ..results import SimulationResult
-from ..robot import ElasticRobot
+from ..io.results import SimulationResult
+from ..model.robot import ElasticRobot
 from .bodies import _animate_body, _draw_bodies, _node_name, _pose_body
 from .gauges import (
     _default_deflection_gain,

@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import MeshNotFoundError, URDFError
-from ..robot import ElasticRobot
+from ..model.robot import ElasticRobot
 from .kinematics import _child_offsets
 from .meshes import _check_meshes, _package_folders
 from .transforms import _Y_TO_Z, _box_corners, _rotation_y_to, _transform_points

@@ -8,7 +8,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from ..errors import FlexobsError, MeshNotFoundError, URDFError
-from ..models import example_robot_data_share
+from ..model.registry import example_robot_data_share
 
 
 def _package_folders(urdf: Path, extra) -> list[Path]:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ..errors import ResultFileError
-from ..results import SimulationResult
+from ..io.results import SimulationResult
 
 
 def _finite_samples(result: SimulationResult) -> int:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 from ..errors import ReplayError, ResultFileError
-from ..results import SimulationResult
-from ..robot import ElasticRobot
+from ..io.results import SimulationResult
+from ..model.robot import ElasticRobot
 
 
 def _check_options(

@@ -13,8 +13,8 @@ from collections.abc import Callable
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
-from ._validate import as_vector
-from .errors import ShapeError
+from .._validate import as_vector
+from ..errors import ShapeError
 
 __all__ = [
     "Reference",

@@ -28,11 +28,11 @@ from numbers import Real
 import numpy as np
 import pinocchio as pin
 
-from ._validate import as_vector
-from .errors import ShapeError
+from .._validate import as_vector
+from ..errors import ShapeError
 from .gains import ObserverGains, ObserverMatrices
-from .reference import Reference, as_reference
-from .robot import ElasticRobot
+from ..model.reference import Reference, as_reference
+from ..model.robot import ElasticRobot
 
 __all__ = ["Observer", "observer_parts"]
 

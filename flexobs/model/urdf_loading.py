@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pinocchio as pin
 
-from .errors import ModelError, URDFError
+from ..errors import ModelError, URDFError
 
 __all__ = ["LoadedURDF", "load_urdf"]
 

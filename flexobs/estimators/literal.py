@@ -29,10 +29,10 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
-from .errors import ModelError
+from ..errors import ModelError
 from .gains import ObserverGains
 from .observer import observer_parts
-from .robot import ElasticRobot
+from ..model.robot import ElasticRobot
 
 __all__ = ["LiteralObserver"]
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ._validate import as_vector, min_eigenvalue
+from .._validate import as_vector, min_eigenvalue
 from .elastic_params import (
     check_joint_coverage,
     elastic_parameters_path,
@@ -23,7 +23,7 @@ from .elastic_params import (
     read_elastic_parameters,
     stiffness_matrix,
 )
-from .errors import ModelError, ParameterError, ShapeError
+from ..errors import ModelError, ParameterError, ShapeError
 from .urdf_loading import load_urdf
 
 __all__ = ["ElasticRobot"]

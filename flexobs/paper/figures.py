@@ -11,7 +11,7 @@ matplotlib.use("Agg")  # files only: never open a window
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .results import SimulationResult  # noqa: E402
+from ..io.results import SimulationResult  # noqa: E402
 
 __all__ = ["plot_error_components", "plot_w_squared", "plot_error_norms"]
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ResultFileError
+from ..errors import ResultFileError
 
 __all__ = ["SimulationResult", "load_result"]
 

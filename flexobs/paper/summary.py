@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .results import SimulationResult
+from ..io.results import SimulationResult
 
 __all__ = ["fit_exponential_rate", "RunSummary", "summarise", "format_table"]
 

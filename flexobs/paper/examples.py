@@ -18,15 +18,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .controller import TrackingController
-from .errors import GainError, ShapeError
-from .gains import EXAMPLE2_CASES, ObserverGains
-from .models import elastic_pendulum, puma560
-from .observer import Observer
-from .reference import SigmoidReference
-from .results import SimulationResult
-from .robot import ElasticRobot
-from .simulation import simulate
+from ..simulation.controller import TrackingController
+from ..errors import GainError, ShapeError
+from ..estimators.gains import EXAMPLE2_CASES, ObserverGains
+from ..model.registry import elastic_pendulum, puma560
+from ..estimators.observer import Observer
+from ..model.reference import SigmoidReference
+from ..io.results import SimulationResult
+from ..model.robot import ElasticRobot
+from ..simulation.closed_loop import simulate
 
 __all__ = [
     "example1",

@@ -17,8 +17,8 @@ from numbers import Real
 
 import numpy as np
 
-from ._validate import check_spd, min_eigenvalue
-from .errors import GainError, ShapeError
+from .._validate import check_spd, min_eigenvalue
+from ..errors import GainError, ShapeError
 
 __all__ = ["ObserverGains", "ObserverMatrices", "EXAMPLE2_CASES"]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib.metadata
 from pathlib import Path
 
-from .errors import ModelError
+from ..errors import ModelError
 from .robot import ElasticRobot
 
 __all__ = [
@@ -31,7 +31,7 @@ BUNDLED_MODELS = ("elastic_pendulum", "puma560")
 
 def _urdf_folder() -> Path:
     """The folder of the bundled URDFs: ``urdf/`` of a checkout, or the installed data package."""
-    checkout = Path(__file__).resolve().parent.parent / "urdf"
+    checkout = Path(__file__).resolve().parent.parent.parent / "urdf"
     if (checkout / "elastic_pendulum.urdf").is_file():
         return checkout
     from importlib.resources import files

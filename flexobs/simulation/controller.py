@@ -25,10 +25,10 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import solve_continuous_are
 
-from ._validate import as_vector
-from .errors import ParameterError
-from .reference import Reference, as_reference
-from .robot import ElasticRobot
+from .._validate import as_vector
+from ..errors import ParameterError
+from ..model.reference import Reference, as_reference
+from ..model.robot import ElasticRobot
 
 __all__ = ["Controller", "ZeroController", "FeedforwardController", "TrackingController"]
 

@@ -15,12 +15,12 @@ from numbers import Real
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ._validate import as_vector
+from .._validate import as_vector
 from .controller import Controller, ZeroController
-from .errors import ShapeError, SimulationError
-from .observer import Observer
-from .results import SimulationResult
-from .robot import ElasticRobot
+from ..errors import ShapeError, SimulationError
+from ..estimators.observer import Observer
+from ..io.results import SimulationResult
+from ..model.robot import ElasticRobot
 
 __all__ = ["simulate", "ClosedLoop", "FEEDBACK_SOURCES"]
 

@@ -13,10 +13,10 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import ShapeError, SimulationError
+from ..errors import ShapeError, SimulationError
 from .examples import EXAMPLE1_P1, EXAMPLE2_CASES, T_FINAL, example1, example2
-from .plots import plot_error_components, plot_error_norms, plot_w_squared
-from .results import SimulationResult
+from .figures import plot_error_components, plot_error_norms, plot_w_squared
+from ..io.results import SimulationResult
 from .summary import format_table, summarise
 
 __all__ = ["RunSpec", "run_all", "reproduce", "example1_runs", "example2_runs"]

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validate import check_spd
-from .errors import ParameterError, ShapeError
+from .._validate import check_spd
+from ..errors import ParameterError, ShapeError
 
 if sys.version_info >= (3, 11):
     import tomllib
