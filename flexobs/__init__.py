@@ -9,10 +9,17 @@ robots" on Pinocchio models of the rigid links. Data flows one way:
 
 import sys
 
-from . import estimators, io, model, simulation
-from .model import registry as models
-from .simulation.controller import Controller, FeedforwardController, TrackingController, ZeroController
+# flexobs.paper imports the whole stack (examples run simulations), so it comes last.
+from . import (
+    estimators,
+    io,
+    model,
+    paper,  # noqa: E402
+    simulation,
+)
 from .errors import (
+    ArgumentError,
+    ArgumentTypeError,
     FlexobsError,
     GainError,
     MeshNotFoundError,
@@ -27,6 +34,8 @@ from .errors import (
 )
 from .estimators.gains import ObserverGains, ObserverMatrices
 from .estimators.observer import Observer
+from .io.results import SimulationResult, load_result
+from .model import registry as models
 from .model.reference import (
     CallableReference,
     ConstantReference,
@@ -34,14 +43,16 @@ from .model.reference import (
     SampledReference,
     SigmoidReference,
 )
-from .io.results import SimulationResult, load_result
 from .model.robot import ElasticRobot
-from .simulation.closed_loop import ClosedLoop, simulate
-from .viewer import ReplayScene, build_scene, replay
-
-# flexobs.paper imports the whole stack (examples run simulations), so it comes last.
-from . import paper  # noqa: E402
 from .paper import examples  # noqa: E402
+from .simulation.closed_loop import ClosedLoop, simulate
+from .simulation.controller import (
+    Controller,
+    FeedforwardController,
+    TrackingController,
+    ZeroController,
+)
+from .viewer import ReplayScene, build_scene, replay
 
 # The 0.1 module paths of the public API keep working: ``import flexobs.models`` and
 # ``from flexobs.examples import example1`` find these modules at their new places.
@@ -51,6 +62,8 @@ sys.modules[__name__ + ".examples"] = examples
 __version__ = "0.1.0"
 
 __all__ = [
+    "ArgumentError",
+    "ArgumentTypeError",
     "CallableReference",
     "ClosedLoop",
     "ConstantReference",

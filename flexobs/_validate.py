@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import math
+from numbers import Real
 
 import numpy as np
 
-from .errors import ShapeError
+from .errors import ArgumentError, ArgumentTypeError, ShapeError
 
 _FLOAT = np.dtype(float)
 
@@ -17,16 +18,16 @@ def as_vector(value, n: int, name: str, *, finite: bool = True) -> np.ndarray:
         # Fast path for the common case. a @ a is finite exactly when every entry is, unless
         # it overflows, in which case the full check decides.
         if finite and not (math.isfinite(value @ value) or np.all(np.isfinite(value))):
-            raise ShapeError(f"{name} holds non-finite values: {value}")
+            raise ArgumentError(f"{name} holds non-finite values: {value}")
         return value
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{name} must be an array of {n} numbers, got {value!r}") from exc
+        raise ArgumentTypeError(f"{name} must be an array of {n} numbers, got {value!r}") from exc
     if array.shape != (n,):
         raise ShapeError(f"{name} has shape {array.shape}, expected ({n},)")
     if finite and not np.all(np.isfinite(array)):
-        raise ShapeError(f"{name} holds non-finite values: {array}")
+        raise ArgumentError(f"{name} holds non-finite values: {array}")
     return array
 
 
@@ -35,11 +36,11 @@ def as_matrix(value, n: int, name: str) -> np.ndarray:
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{name} must be a {n}x{n} matrix, got {value!r}") from exc
+        raise ArgumentTypeError(f"{name} must be a {n}x{n} matrix, got {value!r}") from exc
     if array.shape != (n, n):
         raise ShapeError(f"{name} has shape {array.shape}, expected ({n}, {n})")
     if not np.all(np.isfinite(array)):
-        raise ShapeError(f"{name} holds non-finite values")
+        raise ArgumentError(f"{name} holds non-finite values")
     return array
 
 
@@ -70,3 +71,19 @@ def check_spd(
 def min_eigenvalue(matrix: np.ndarray) -> float:
     """Smallest eigenvalue of the symmetric part of ``matrix``."""
     return float(np.linalg.eigvalsh(0.5 * (matrix + matrix.T))[0])
+
+
+def as_number(value, name: str, unit: str = "", *, positive: bool = False) -> float:
+    """Return ``value`` as a finite float; ``positive`` also asks for ``value > 0``.
+
+    Raises :class:`ArgumentTypeError` for a value that is not a real number (a bool, a string,
+    an array) and :class:`ArgumentError` for one that is not finite, or not positive when asked.
+    ``unit`` (for instance ``" [s]"``) goes into the message.
+    """
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ArgumentTypeError(f"{name} must be a number{unit}, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value) or (positive and not value > 0):
+        what = "positive and finite" if positive else "finite"
+        raise ArgumentError(f"{name} must be {what}{unit}, got {value!r}")
+    return value

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .errors import FlexobsError, ShapeError
+from .errors import ArgumentError, FlexobsError
 from .viewer.cli import add_replay_options, add_replay_parser, replay_results
 
 __all__ = ["main", "build_parser"]
@@ -71,9 +71,9 @@ def _specs(args, example: int, values):
         "t_final": args.t_final,
     }
     if not (args.t_final > 0):
-        raise ShapeError(f"--t-final must be positive [s], got {args.t_final}")
+        raise ArgumentError(f"--t-final must be positive [s], got {args.t_final}")
     if args.jobs < 1:
-        raise ShapeError(f"--jobs must be at least 1, got {args.jobs}")
+        raise ArgumentError(f"--jobs must be at least 1, got {args.jobs}")
     return example1_runs(values, **options) if example == 1 else example2_runs(values, **options)
 
 

@@ -11,6 +11,8 @@ __all__ = [
     "FlexobsError",
     "ModelError",
     "URDFError",
+    "ArgumentError",
+    "ArgumentTypeError",
     "ParameterError",
     "ShapeError",
     "GainError",
@@ -26,6 +28,21 @@ class FlexobsError(Exception):
     """Root of all flexobs errors."""
 
 
+class ArgumentError(FlexobsError, ValueError):
+    """An argument's value is out of range, not finite, unknown or inconsistent with the rest.
+
+    The message names the argument, the value given and what was expected.
+    """
+
+
+class ArgumentTypeError(FlexobsError, TypeError):
+    """An argument is of the wrong type (a string where a number is needed, not a robot...)."""
+
+
+class ShapeError(ArgumentError):
+    """An array argument has the wrong shape, or a size that does not match the robot's."""
+
+
 class URDFError(FlexobsError, ValueError):
     """A URDF file is missing, unreadable or describes something flexobs cannot model."""
 
@@ -34,15 +51,11 @@ class ModelError(FlexobsError, ValueError):
     """A robot model has joints flexobs does not support (floating base, multi-DOF joints)."""
 
 
-class ParameterError(FlexobsError, ValueError):
+class ParameterError(ArgumentError):
     """An elastic parameter (stiffness, rotor inertia) is missing, unknown or out of range."""
 
 
-class ShapeError(FlexobsError, ValueError):
-    """An array argument has the wrong shape or holds non-finite values."""
-
-
-class GainError(FlexobsError, ValueError):
+class GainError(ArgumentError):
     """Observer gains violate the design conditions of the paper."""
 
 
@@ -64,7 +77,7 @@ class ResultFileError(FlexobsError, OSError):
     """A saved result file is missing, corrupt, or belongs to another robot."""
 
 
-class ReplayError(FlexobsError, ValueError):
+class ReplayError(ArgumentError):
     """A replay option is out of range or of the wrong type.
 
     For instance the speed, frame rate, opacity, colours, geometry kind, time shown, number of

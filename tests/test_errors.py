@@ -19,7 +19,15 @@ import pytest
 from urdf_support import write_urdf  # beside this file
 
 import flexobs
-from flexobs import ElasticRobot, FlexobsError, ModelError, ParameterError, ShapeError, URDFError
+from flexobs import (
+    ArgumentError,
+    ElasticRobot,
+    FlexobsError,
+    ModelError,
+    ParameterError,
+    ShapeError,
+    URDFError,
+)
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
@@ -383,7 +391,7 @@ def test_arguments_of_wrong_shape(ur5: ElasticRobot) -> None:
         ur5.C1(q, np.zeros(7))
     with pytest.raises(ShapeError, match=r"tau has shape \(2,\), expected \(6,\)"):
         ur5.fd(q, q, np.zeros(2))
-    with pytest.raises(ShapeError, match=r"q1 holds non-finite values"):
+    with pytest.raises(ArgumentError, match=r"q1 holds non-finite values"):
         ur5.B1([0, 0, math.nan, 0, 0, 0])
     with pytest.raises(ShapeError, match=r"state has shape \(18,\), expected \(24,\)"):
         ur5.plant_derivative(np.zeros(18), q)

@@ -21,11 +21,11 @@ from scipy.linalg import expm
 
 import flexobs
 from flexobs import ElasticRobot, ObserverGains
-from flexobs.simulation.controller import TrackingController
-from flexobs.paper.examples import T_FINAL, example1, example1_setup, example2, example2_setup
 from flexobs.estimators.observer import Observer
 from flexobs.model.reference import SigmoidReference
+from flexobs.paper.examples import T_FINAL, example1, example1_setup, example2, example2_setup
 from flexobs.simulation.closed_loop import ClosedLoop
+from flexobs.simulation.controller import TrackingController
 
 EPS = np.finfo(float).eps
 SEEDS = st.integers(0, 2**32 - 1)

@@ -16,6 +16,8 @@ import pytest
 
 import flexobs
 from flexobs import (
+    ArgumentError,
+    ArgumentTypeError,
     FlexobsError,
     GainError,
     Observer,
@@ -91,7 +93,8 @@ def diverged():
 def test_derivative_rejects_wrong_shapes(observer, inputs, argument, value, message):
     t, xi, y1, y2, u = inputs
     arguments = {"xi": xi, "y1": y1, "y2": y2, "u": u} | {argument: value}
-    with pytest.raises(ShapeError, match=message):
+    expected = ArgumentTypeError if isinstance(value, str) else ShapeError
+    with pytest.raises(expected, match=message):
         observer.derivative(t, **arguments)
 
 
@@ -108,7 +111,7 @@ def test_derivative_rejects_non_finite_values(observer, inputs, argument, bad):
     t, xi, y1, y2, u = inputs
     arguments = {"xi": xi.copy(), "y1": y1.copy(), "y2": y2.copy(), "u": u.copy()}
     arguments[argument][2] = bad
-    with pytest.raises(ShapeError, match=f"{argument} holds non-finite values"):
+    with pytest.raises(ArgumentError, match=f"{argument} holds non-finite values"):
         observer.derivative(t, **arguments)
 
 
@@ -126,7 +129,8 @@ def test_derivative_rejects_out_that_is_not_a_float_array(observer, inputs, out)
 @pytest.mark.parametrize("t", [np.nan, np.inf, "x"])
 def test_derivative_rejects_a_bad_time(observer, inputs, t):
     _, xi, y1, y2, u = inputs
-    with pytest.raises(ShapeError, match="t must be"):
+    expected = ArgumentTypeError if isinstance(t, str) else ArgumentError
+    with pytest.raises(expected, match="t must be"):
         observer.derivative(t, xi, y1, y2, u)
 
 
@@ -160,13 +164,13 @@ def test_reference_callable_that_goes_wrong_later(example2, inputs):
 
 def test_reference_callable_returning_nan(example2, inputs):
     robot, observer = example2[:2]
-    with pytest.raises(ShapeError, match="non-finite"):
+    with pytest.raises(ArgumentError, match="non-finite"):
         Observer(robot, observer.gains, lambda t: np.full((3, N), np.nan))
 
 
 def test_reference_that_is_not_a_trajectory(example2):
     robot, observer = example2[:2]
-    with pytest.raises(ShapeError, match="reference must be a flexobs Reference or a callable"):
+    with pytest.raises(ArgumentTypeError, match="reference must be a flexobs Reference or a"):
         Observer(robot, observer.gains, 3.0)
 
 
@@ -260,7 +264,9 @@ def test_simulate_rejects_bad_arguments(example2, change, message):
     } | change  # fmt: skip
     feedback = arguments.pop("feedback", "state")
     sample_time = arguments.pop("sample_time", 0.01)
-    with pytest.raises(ShapeError, match=message):
+    # wrong sizes are ShapeErrors, wrong values ArgumentErrors (ShapeError derives from it)
+    expected = ShapeError if "shape" in message or "joints" in message else ArgumentError
+    with pytest.raises(expected, match=message):
         simulate(robot, observer, feedback=feedback, sample_time=sample_time, **arguments)
 
 
@@ -268,13 +274,15 @@ def test_simulate_with_an_observer_for_another_robot(example2):
     robot, _, controller, x0, x_hat0 = example2
     other = flexobs.models.example_robot("ur5", 1000.0, 0.5)
     observer = Observer(other, ObserverGains.paper(), SigmoidReference(np.zeros(N)))
-    with pytest.raises(ShapeError, match="observer must be an Observer built for the same robot"):
+    with pytest.raises(
+        ArgumentError, match="observer must be an Observer built for the same robot"
+    ):
         simulate(robot, observer, controller, 1.0, x0, x_hat0)
 
 
 def test_simulate_rejects_a_time_that_is_not_a_number(example2):
     robot, observer, controller, x0, x_hat0 = example2
-    with pytest.raises(ShapeError, match="t_final"):
+    with pytest.raises(ArgumentTypeError, match="t_final must be a number"):
         simulate(robot, observer, controller, "1", x0, x_hat0)
 
 

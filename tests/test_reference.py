@@ -8,6 +8,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from flexobs import (
+    ArgumentError,
+    ArgumentTypeError,
     CallableReference,
     ConstantReference,
     SampledReference,
@@ -93,18 +95,21 @@ def test_callable_and_constant_references():
 
 
 @pytest.mark.parametrize(
-    ("build", "message"),
+    ("build", "error", "message"),
     [
-        (lambda: SampledReference(np.arange(3.0), np.zeros(3)), "at least 6 samples"),
-        (lambda: SampledReference(np.array([0, 1, 1, 2, 3, 4.0]), np.zeros(6)), "increasing"),
-        (lambda: SampledReference(np.arange(6.0), np.zeros((5, 2))), r"expected \(N,\)"),
-        (lambda: SampledReference(np.arange(6.0), np.full(6, np.nan)), "non-finite"),
-        (lambda: CallableReference(lambda t: np.zeros(3), 2), r"expected \(3, 2\)"),
-        (lambda: CallableReference(3.0, 2), "callable"),
-        (lambda: SigmoidReference([1.0, np.inf]), "non-finite"),
-        (lambda: SigmoidReference([1.0, 2.0], offset=[0.0]), r"expected \(2,\)"),
+        (lambda: SampledReference(np.arange(3.0), np.zeros(3)), ShapeError, "at least 6 samples"),
+        (lambda: SampledReference(np.array([0, 1, 1, 2, 3, 4.0]), np.zeros(6)), ArgumentError,
+         "increasing"),
+        (lambda: SampledReference(np.arange(6.0), np.zeros((5, 2))), ShapeError,
+         r"expected \(N,\)"),
+        (lambda: SampledReference(np.arange(6.0), np.full(6, np.nan)), ArgumentError,
+         "non-finite"),
+        (lambda: CallableReference(lambda t: np.zeros(3), 2), ShapeError, r"expected \(3, 2\)"),
+        (lambda: CallableReference(3.0, 2), ArgumentTypeError, "callable"),
+        (lambda: SigmoidReference([1.0, np.inf]), ArgumentError, "non-finite"),
+        (lambda: SigmoidReference([1.0, 2.0], offset=[0.0]), ShapeError, r"expected \(2,\)"),
     ],
-)
-def test_bad_references_are_refused(build, message):
-    with pytest.raises(ShapeError, match=message):
+)  # fmt: skip
+def test_bad_references_are_refused(build, error, message):
+    with pytest.raises(error, match=message):
         build()

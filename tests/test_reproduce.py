@@ -14,9 +14,9 @@ import sys
 import numpy as np
 import pytest
 
+from flexobs.io.results import SimulationResult
 from flexobs.paper.examples import EXAMPLE1_P1
 from flexobs.paper.reproduce import example1_runs, example2_runs, reproduce
-from flexobs.io.results import SimulationResult
 from flexobs.paper.summary import summarise
 
 J_L = 0.4  # link inertia of Example 1 [kg·m²]

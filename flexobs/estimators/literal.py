@@ -30,9 +30,9 @@ import pinocchio as pin
 from scipy.linalg import lapack
 
 from ..errors import ModelError
+from ..model.robot import ElasticRobot
 from .gains import ObserverGains
 from .observer import observer_parts
-from ..model.robot import ElasticRobot
 
 __all__ = ["LiteralObserver"]
 

@@ -23,16 +23,15 @@ update, a pass over logged data) is up to the caller.
 from __future__ import annotations
 
 import math
-from numbers import Real
 
 import numpy as np
 import pinocchio as pin
 
-from .._validate import as_vector
-from ..errors import ShapeError
-from .gains import ObserverGains, ObserverMatrices
+from .._validate import as_number, as_vector
+from ..errors import ArgumentTypeError, ShapeError
 from ..model.reference import Reference, as_reference
 from ..model.robot import ElasticRobot
+from .gains import ObserverGains, ObserverMatrices
 
 __all__ = ["Observer", "observer_parts"]
 
@@ -42,9 +41,9 @@ def observer_parts(
 ) -> tuple[Reference, ObserverMatrices]:
     """Check an observer's arguments; return its reference and the matrices of (10)."""
     if not isinstance(robot, ElasticRobot):
-        raise ShapeError(f"robot must be an ElasticRobot, got {type(robot).__name__}")
+        raise ArgumentTypeError(f"robot must be an ElasticRobot, got {type(robot).__name__}")
     if not isinstance(gains, ObserverGains):
-        raise ShapeError(f"gains must be ObserverGains, got {type(gains).__name__}")
+        raise ArgumentTypeError(f"gains must be ObserverGains, got {type(gains).__name__}")
     return as_reference(reference, robot.nv), gains.matrices(robot.K, robot.B3)
 
 
@@ -145,8 +144,8 @@ class Observer:
             ξ' [rad/s, rad/s², rad/s, rad/s²].
         """
         n = self.n
-        if isinstance(t, bool) or not isinstance(t, Real) or not math.isfinite(t):
-            raise ShapeError(f"t must be a finite time [s], got {t!r}")
+        if not (type(t) is float and math.isfinite(t)):
+            t = as_number(t, "t", " [s]")
         if not (type(xi) is np.ndarray and xi.shape == (4 * n,)):
             xi = np.asarray(xi, dtype=float)
             if xi.shape == (4, n):

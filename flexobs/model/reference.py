@@ -14,7 +14,7 @@ import numpy as np
 from scipy.interpolate import make_interp_spline
 
 from .._validate import as_vector
-from ..errors import ShapeError
+from ..errors import ArgumentError, ArgumentTypeError, ShapeError
 
 __all__ = [
     "Reference",
@@ -34,7 +34,7 @@ class Reference:
 
     def __init__(self, n: int) -> None:
         if int(n) < 1:
-            raise ShapeError(f"reference size n must be at least 1, got {n}")
+            raise ArgumentError(f"reference size n must be at least 1, got {n}")
         self.n = int(n)
         self._cache_t = np.nan
         self._cache = np.zeros((3, self.n))
@@ -150,7 +150,7 @@ class CallableReference(Reference):
 
     def __init__(self, function: Callable, n: int) -> None:
         if not callable(function):
-            raise ShapeError(f"function must be callable, got {type(function).__name__}")
+            raise ArgumentTypeError(f"function must be callable, got {type(function).__name__}")
         super().__init__(n)
         self.function = function
         self._fill(0.0, np.empty((3, self.n)))  # fail early on a wrong shape
@@ -163,7 +163,7 @@ class CallableReference(Reference):
                 f"(3, {self.n}): qd, qd', qd''"
             )
         if not np.all(np.isfinite(value)):
-            raise ShapeError(f"reference function returned non-finite values at t={t}: {value}")
+            raise ArgumentError(f"reference function returned non-finite values at t={t}: {value}")
         out[...] = value
 
 
@@ -191,9 +191,9 @@ class SampledReference(Reference):
         if t.size < 6:
             raise ShapeError(f"a quintic spline needs at least 6 samples, got {t.size}")
         if not np.all(np.diff(t) > 0):
-            raise ShapeError("sample times t must be strictly increasing")
+            raise ArgumentError("sample times t must be strictly increasing")
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(qd))):
-            raise ShapeError("samples hold non-finite values")
+            raise ArgumentError("samples hold non-finite values")
         super().__init__(qd.shape[1])
         self.t_start, self.t_end = float(t[0]), float(t[-1])
         self._spline = make_interp_spline(t, qd, k=5)
@@ -224,7 +224,7 @@ def as_reference(reference, n: int) -> Reference:
         return reference
     if callable(reference):
         return CallableReference(reference, n)
-    raise ShapeError(
+    raise ArgumentTypeError(
         f"reference must be a flexobs Reference or a callable t -> (qd, qd', qd''), got "
         f"{type(reference).__name__}"
     )

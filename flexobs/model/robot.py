@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._validate import as_vector, min_eigenvalue
+from ..errors import ModelError, ParameterError, ShapeError
 from .elastic_params import (
     check_joint_coverage,
     elastic_parameters_path,
@@ -23,7 +24,6 @@ from .elastic_params import (
     read_elastic_parameters,
     stiffness_matrix,
 )
-from ..errors import ModelError, ParameterError, ShapeError
 from .urdf_loading import load_urdf
 
 __all__ = ["ElasticRobot"]

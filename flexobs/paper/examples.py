@@ -18,15 +18,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..simulation.controller import TrackingController
-from ..errors import GainError, ShapeError
+from ..errors import ArgumentError, GainError
 from ..estimators.gains import EXAMPLE2_CASES, ObserverGains
-from ..model.registry import elastic_pendulum, puma560
 from ..estimators.observer import Observer
-from ..model.reference import SigmoidReference
 from ..io.results import SimulationResult
+from ..model.reference import SigmoidReference
+from ..model.registry import elastic_pendulum, puma560
 from ..model.robot import ElasticRobot
 from ..simulation.closed_loop import simulate
+from ..simulation.controller import TrackingController
 
 __all__ = [
     "example1",
@@ -50,7 +50,7 @@ T_FINAL = 10.0
 def _initial_estimates(moving, qd_dot0: np.ndarray, reading: str) -> np.ndarray:
     """x̂(0), shape (4, n): 0.01 on x̂2 and x̂4 of the moving joints."""
     if reading not in X_HAT0_READINGS:
-        raise ShapeError(f"x_hat0_reading must be one of {X_HAT0_READINGS}, got {reading!r}")
+        raise ArgumentError(f"x_hat0_reading must be one of {X_HAT0_READINGS}, got {reading!r}")
     n = qd_dot0.size
     x_hat0 = np.zeros((4, n))
     x_hat0[1, moving] = 0.01

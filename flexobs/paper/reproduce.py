@@ -13,10 +13,10 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import ShapeError, SimulationError
+from ..errors import ArgumentError, SimulationError
+from ..io.results import SimulationResult
 from .examples import EXAMPLE1_P1, EXAMPLE2_CASES, T_FINAL, example1, example2
 from .figures import plot_error_components, plot_error_norms, plot_w_squared
-from ..io.results import SimulationResult
 from .summary import format_table, summarise
 
 __all__ = ["RunSpec", "run_all", "reproduce", "example1_runs", "example2_runs"]
@@ -54,7 +54,7 @@ def example2_runs(cases=tuple(EXAMPLE2_CASES), **options) -> list[RunSpec]:
     """Run specifications for Example 2."""
     for case in cases:
         if case not in EXAMPLE2_CASES:
-            raise ShapeError(f"Example 2 case must be one of {list(EXAMPLE2_CASES)}, got {case}")
+            raise ArgumentError(f"Example 2 case must be one of {list(EXAMPLE2_CASES)}, got {case}")
     return [RunSpec(2, int(case), **options) for case in cases]
 
 

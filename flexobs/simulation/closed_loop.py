@@ -6,21 +6,19 @@ see the same input u; the observer sees only y1 = q1 and y2 = q2 of the plant.
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from collections.abc import Callable
-from numbers import Real
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .._validate import as_vector
-from .controller import Controller, ZeroController
-from ..errors import ShapeError, SimulationError
+from .._validate import as_number, as_vector
+from ..errors import ArgumentError, ArgumentTypeError, ShapeError, SimulationError
 from ..estimators.observer import Observer
 from ..io.results import SimulationResult
 from ..model.robot import ElasticRobot
+from .controller import Controller, ZeroController
 
 __all__ = ["simulate", "ClosedLoop", "FEEDBACK_SOURCES"]
 
@@ -43,7 +41,7 @@ class ClosedLoop:
 
     def __init__(self, robot, observer, controller, feedback: str = "state") -> None:
         if feedback not in FEEDBACK_SOURCES:
-            raise ShapeError(f"feedback must be one of {FEEDBACK_SOURCES}, got {feedback!r}")
+            raise ArgumentError(f"feedback must be one of {FEEDBACK_SOURCES}, got {feedback!r}")
         self.robot = robot
         self.observer = observer
         self.controller = controller
@@ -182,9 +180,9 @@ def simulate(
         If the run diverges or the integrator fails; ``exc.result`` holds what was computed.
     """
     if not isinstance(observer, Observer):
-        raise ShapeError(f"observer must be an Observer, got {type(observer).__name__}")
+        raise ArgumentTypeError(f"observer must be an Observer, got {type(observer).__name__}")
     if observer.robot is not robot and observer.robot.fingerprint() != robot.fingerprint():
-        raise ShapeError(
+        raise ArgumentError(
             f"observer must be an Observer built for the same robot: it is for "
             f"{observer.robot.name!r}, the plant is {robot.name!r}"
         )
@@ -193,22 +191,12 @@ def simulate(
         controller = ZeroController(n)
     if getattr(controller, "n", n) != n:
         raise ShapeError(f"controller is for {controller.n} joints, the robot has {n}")
-    for name, value, unit in (
-        ("t_final", t_final, " [s]"),
-        ("divergence_limit", divergence_limit, ""),
-        ("rtol", rtol, ""),
-        ("atol", atol, ""),
-    ):
-        if isinstance(value, bool) or not isinstance(value, Real) or not value > 0:
-            raise ShapeError(f"{name} must be positive and finite{unit}, got {value!r}")
-    if not math.isfinite(t_final):
-        raise ShapeError(f"t_final must be positive and finite [s], got {t_final!r}")
-    if (
-        isinstance(sample_time, bool)
-        or not isinstance(sample_time, Real)
-        or not (0 < sample_time <= t_final)
-    ):
-        raise ShapeError(f"sample_time must be in (0, t_final] [s], got {sample_time!r}")
+    t_final = as_number(t_final, "t_final", " [s]", positive=True)
+    divergence_limit = as_number(divergence_limit, "divergence_limit", positive=True)
+    rtol = as_number(rtol, "rtol", positive=True)
+    atol = as_number(atol, "atol", positive=True)
+    if not 0 < as_number(sample_time, "sample_time", " [s]") <= t_final:
+        raise ArgumentError(f"sample_time must be in (0, t_final] [s], got {sample_time!r}")
     x0 = as_vector(np.asarray(x0, dtype=float).reshape(-1), 4 * n, "x0")
     x_hat0 = np.asarray(x_hat0, dtype=float)
     x_hat0 = as_vector(x_hat0.reshape(-1), 4 * n, "x_hat0").reshape(4, n)
@@ -216,7 +204,7 @@ def simulate(
     xi0 = observer.initial_state(0.0, x_hat0, x0[:n], x0[2 * n : 3 * n])
     s0 = np.concatenate([x0, xi0])
     if not np.max(np.abs(s0)) < divergence_limit:
-        raise ShapeError(
+        raise ArgumentError(
             f"the initial state already reaches |s| = {np.max(np.abs(s0)):.6g}, beyond "
             f"divergence_limit = {divergence_limit:g}"
         )

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model import registry as models
 from ..errors import ReplayError, ResultFileError
 from ..io.results import SimulationResult
+from ..model import registry as models
 from ..model.robot import ElasticRobot
 from .bodies import _animate_body, _draw_bodies, _node_name, _pose_body
 from .gauges import (

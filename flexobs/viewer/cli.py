@@ -15,9 +15,9 @@ import argparse
 import math
 from pathlib import Path
 
-from ..model import registry as models
 from ..errors import ResultFileError
 from ..io.results import SimulationResult
+from ..model import registry as models
 from .build import build_scene, default_robot
 from .server import terminate_as_interrupt, wait_for_servers
 
