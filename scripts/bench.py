@@ -46,8 +46,8 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 import scipy  # noqa: E402
 
-from flexobs.paper.examples import example2_setup  # noqa: E402
 from flexobs.estimators.literal import LiteralObserver  # noqa: E402
+from flexobs.paper.examples import example2_setup  # noqa: E402
 from flexobs.simulation.closed_loop import ClosedLoop  # noqa: E402
 
 #: Largest allowed ratio to a bare ABA call, per benchmark name.
