@@ -9,14 +9,7 @@ robots" on Pinocchio models of the rigid links. Data flows one way:
 
 import sys
 
-# flexobs.paper imports the whole stack (examples run simulations), so it comes last.
-from . import (
-    estimators,
-    io,
-    model,
-    paper,  # noqa: E402
-    simulation,
-)
+from . import estimators, io, model, paper, simulation
 from .errors import (
     ArgumentError,
     ArgumentTypeError,
@@ -44,7 +37,7 @@ from .model.reference import (
     SigmoidReference,
 )
 from .model.robot import ElasticRobot
-from .paper import examples  # noqa: E402
+from .paper import examples
 from .simulation.closed_loop import ClosedLoop, simulate
 from .simulation.controller import (
     Controller,
@@ -59,7 +52,7 @@ from .viewer import ReplayScene, build_scene, replay
 sys.modules[__name__ + ".models"] = models
 sys.modules[__name__ + ".examples"] = examples
 
-__version__ = "0.1.0"
+__version__ = "0.2.0.dev0"
 
 __all__ = [
     "ArgumentError",
