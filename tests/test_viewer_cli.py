@@ -1,4 +1,4 @@
-"""Tests of ``flexobs replay`` (flexobs.viewer.cli): the page written, bad input as one line on
+"""Tests of ``flexobs replay`` (flexobs.cli.replay): the page written, bad input as one line on
 stderr, and a served replay that stops its meshcat server on Ctrl-C or SIGTERM.
 """
 

@@ -8,14 +8,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .errors import ArgumentError, FlexobsError
-from .viewer.cli import add_replay_options, add_replay_parser, replay_results
+from ..errors import ArgumentError, FlexobsError
+from .replay import add_replay_options, add_replay_parser, replay_results
 
 __all__ = ["main", "build_parser"]
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from .model.registry import load
+    from ..model.registry import load
 
     robot = load(args.robot, args.stiffness, args.rotor_inertia)
     print(robot.describe())
@@ -63,7 +63,7 @@ def _add_run_options(parser, default_out: str) -> None:
 
 
 def _specs(args, example: int, values):
-    from .paper.reproduce import example1_runs, example2_runs
+    from ..paper.reproduce import example1_runs, example2_runs
 
     options = {
         "x_hat0_reading": args.x_hat0_reading,
@@ -78,7 +78,7 @@ def _specs(args, example: int, values):
 
 
 def _cmd_example(args: argparse.Namespace) -> int:
-    from .paper.reproduce import reproduce
+    from ..paper.reproduce import reproduce
 
     example = 1 if args.command == "example1" else 2
     values = args.p1 if example == 1 else args.case
@@ -90,7 +90,7 @@ def _cmd_example(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .paper.reproduce import reproduce
+    from ..paper.reproduce import reproduce
 
     specs = _specs(args, 1, args.p1) + _specs(args, 2, args.case)
     reproduce(args.out, specs, jobs=args.jobs)

@@ -18,8 +18,7 @@ from pathlib import Path
 from ..errors import ResultFileError
 from ..io.results import SimulationResult
 from ..model import registry as models
-from .build import build_scene, default_robot
-from .server import terminate_as_interrupt, wait_for_servers
+from ..viewer import build_scene, default_robot, terminate_as_interrupt, wait_for_servers
 
 __all__ = ["add_replay_parser", "add_replay_options", "run_replay", "replay_results"]
 
