@@ -201,9 +201,10 @@ def test_not_a_pinocchio_model() -> None:
 def test_link_mass_matrix_must_be_positive_definite(
     tmp_path: Path, axis: str, mass: float, ixx: float
 ) -> None:
-    """Model (1) needs B1 > 0; these URDFs load with B1 = 0, -1e62 and 0 kg·m².
+    """Model (1) needs B1 > 0: URDFs whose B1 would be 0, -1e62 or 0 kg·m² are refused.
 
-    Shows a bug: nothing checks B1, and FD returns NaN or garbage afterwards.
+    Checks that loading raises (naming positive definiteness) instead of returning a robot whose
+    forward dynamics would give NaN or garbage.
     """
     path = write_urdf(tmp_path / "degenerate.urdf", ONE_LINK.format(axis=axis, mass=mass, ixx=ixx))
     with pytest.raises(FlexobsError, match=r"positive definite"):
@@ -211,9 +212,10 @@ def test_link_mass_matrix_must_be_positive_definite(
 
 
 def test_unparseable_mass(tmp_path: Path) -> None:
-    """urdfdom logs 'mass [heavy] is not a float' to stderr and drops the inertial element.
+    """A mass that is not a number is a URDFError naming the mass.
 
-    Shows a bug: the model loads with a massless link instead of raising.
+    urdfdom only logs 'mass [heavy] is not a float' and drops the inertial element; checks that
+    flexobs refuses the file instead of loading a massless link.
     """
     path = write_urdf(tmp_path / "typo.urdf", ONE_LINK.format(axis="1 0 0", mass="heavy", ixx=0.1))
     with pytest.raises(URDFError, match=r"mass"):
@@ -410,11 +412,11 @@ def test_arguments_of_wrong_shape(ur5: ElasticRobot) -> None:
 def test_plant_derivative_out_of_wrong_shape(
     request: pytest.FixtureRequest, name: str, length: int
 ) -> None:
-    """``out`` is documented as shape (4 n,) but not checked.
+    """An ``out`` buffer that is not of shape (4 n,) is a ShapeError naming both shapes.
 
-    Shows a bug: on the UR5, 23 entries raise numpy's broadcast ValueError (not a ShapeError);
-    on the pendulum, 3 entries are accepted silently with q2'' dropped, and 6 entries silently
-    get q2'' broadcast into the last 3.
+    Covers one too short on the UR5 (numpy alone gives a bare broadcast error) and, on the
+    pendulum, one too short (q2'' would be dropped) and one too long (q2'' would be broadcast
+    into the tail), which numpy alone accepts silently.
     """
     robot: ElasticRobot = request.getfixturevalue(name)
     n = robot.nv

@@ -503,7 +503,8 @@ def test_fingerprint_changes_with_the_elastic_layer(ur5: ElasticRobot) -> None:
 def test_fingerprint_changes_with_an_unaligned_joint_axis(tmp_path: Path) -> None:
     """Robots that differ only in the axis of a RevoluteUnaligned joint have other dynamics.
 
-    Shows a bug: the fingerprint hashes the joint's short name but not its axis.
+    Checks that the fingerprint tells them apart: it must hash the joint's axis, not only the
+    joint type's short name.
     """
     robots = []
     for index, axis in enumerate(["0 0.6 0.8", "0 0.8 0.6"]):
