@@ -20,20 +20,19 @@ in meshcat's "Open Controls > Animations" panel. A scene is either sent to meshc
 localhost (:meth:`ReplayScene.serve`) or written as one self-contained HTML page that opens
 offline (:meth:`ReplayScene.write_html`).
 
-The modules, in the order a scene is built: :mod:`.validation` (the inputs),
-:mod:`.trajectory` (the result at the frame times), :mod:`.geometry` and :mod:`.meshes` (the
-shapes), :mod:`.kinematics` and :mod:`.transforms`, :mod:`.materials`, :mod:`.bodies` and
-:mod:`.gauges` (what is drawn and how it moves), :mod:`.stage` and :mod:`.legend`, all put
-together by :mod:`.build` into a :mod:`.scene`, which :mod:`.windows` renders offline and
-:mod:`.server` serves; :mod:`.cli` is the ``flexobs replay`` command.
+The modules, in the order a scene is built: :mod:`.build` (the inputs checked, the result at
+the frame times, everything put together), :mod:`.geometry` (joint frames and the shapes of the
+links) with :mod:`.meshes` (mesh files found and simplified), :mod:`.drawing` (colours, the two
+bodies, velocity bars and gauges), :mod:`.stage` (camera, floor, legend), and :mod:`.scene`
+(the :class:`ReplayScene`, rendered offline or served by meshcat's server). The ``flexobs
+replay`` command is in :mod:`flexobs.cli`.
 
 meshcat is imported only when a scene is built, so ``import flexobs`` stays light.
 """
 
 from .build import build_scene, default_robot, replay
-from .materials import GHOST_COLOR, MOTOR_COLOR, TRUE_COLOR
-from .scene import ReplayScene
-from .server import terminate_as_interrupt, wait_for_servers
+from .drawing import GHOST_COLOR, MOTOR_COLOR, TRUE_COLOR
+from .scene import ReplayScene, terminate_as_interrupt, wait_for_servers
 
 __all__ = [
     "ReplayScene",

@@ -1,8 +1,10 @@
-"""Making a replay: :func:`build_scene` builds a :class:`ReplayScene` from a result, and
-:func:`replay` builds it, writes its page and serves it in one call."""
+"""Making a replay: :func:`build_scene` builds a :class:`~.scene.ReplayScene` from a result,
+and :func:`replay` builds it, writes its page and serves it in one call. Also the checks of
+the inputs, and the result resampled at the animation's frame times."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -11,24 +13,26 @@ from ..errors import ReplayError, ResultFileError
 from ..io.results import SimulationResult
 from ..model import registry as models
 from ..model.robot import ElasticRobot
-from .bodies import _animate_body, _draw_bodies, _node_name, _pose_body
-from .gauges import (
-    _default_deflection_gain,
-    _default_velocity_scale,
-    _draw_gauges,
-    _Gauge,
-    _gauge_frame,
-    _gauge_offsets,
+from .drawing import (
+    GHOST_COLOR,
+    MOTOR_COLOR,
+    TRUE_COLOR,
+    Gauge,
+    Materials,
+    animate_body,
+    default_deflection_gain,
+    default_velocity_scale,
+    draw_bodies,
+    draw_gauges,
+    gauge_frame,
+    gauge_offsets,
+    node_name,
+    pose_body,
 )
-from .geometry import _fallback_shapes, _load_shapes
-from .kinematics import _joint_axes, _joint_poses
-from .legend import _add_legend
-from .materials import GHOST_COLOR, MOTOR_COLOR, TRUE_COLOR, _Materials
-from .scene import ReplayScene
-from .stage import _ROOT, _bounding_box, _set_stage
-from .trajectory import _finite_samples, _frame_numbers, _Trajectory
-from .validation import _check_options, _check_result
-from .windows import _import_meshcat, _RecordingWindow
+from .geometry import fallback_shapes, joint_axes, joint_poses, load_shapes
+from .meshes import DEFAULT_MAX_TRIANGLES
+from .scene import RecordingWindow, ReplayScene, import_meshcat
+from .stage import ROOT, add_legend, bounding_box, set_stage
 
 __all__ = ["build_scene", "default_robot", "replay"]
 
@@ -120,6 +124,7 @@ def build_scene(
     fps: float = 30.0,
     geometry: str = "visual",
     package_dirs=(),
+    max_triangles: int | None = DEFAULT_MAX_TRIANGLES,
     true_color: int = TRUE_COLOR,
     ghost_color: int = GHOST_COLOR,
     ghost_opacity: float = 0.4,
@@ -151,6 +156,9 @@ def build_scene(
     package_dirs : sequence of path
         Extra folders to resolve ``package://`` mesh paths in; the URDF's own folders and
         example-robot-data are always searched.
+    max_triangles : int or None
+        Triangles kept per mesh: a mesh with more is simplified (quadric edge collapse), which
+        keeps the page of a mesh robot small; None draws every triangle. Default 3000.
     true_color, ghost_color, motor_color : int
         Colours 0xRRGGBB of the true robot, the estimate and the true motor needles.
     ghost_opacity : float
@@ -188,7 +196,7 @@ def build_scene(
     _check_options(
         speed=speed, fps=fps, opacity=ghost_opacity, geometry=geometry,
         velocity_scale=velocity_scale, deflection_gain=deflection_gain, error_gain=error_gain,
-        colors=(true_color, ghost_color),
+        colors=(true_color, ghost_color), max_triangles=max_triangles,
     )  # fmt: skip
     _check_result(result, robot)
     samples = _finite_samples(result)
@@ -205,52 +213,52 @@ def build_scene(
     track = _Trajectory(result, samples, start + frames * speed / fps, error_gain)
     still = _Trajectory(result, samples, np.array([shown]), error_gain)
 
-    meshcat = _import_meshcat()
+    meshcat = import_meshcat()
     from meshcat.animation import Animation
 
     model = robot.model
     data = model.createData()
     joints = range(1, model.njoints)
-    shapes = _load_shapes(robot, geometry, package_dirs)
-    axes, prismatic = _joint_axes(model, data)
+    shapes = load_shapes(robot, geometry, package_dirs, max_triangles)
+    axes, prismatic = joint_axes(model, data)
     drawn = {shape.joint for shape in shapes}
-    shapes += _fallback_shapes(model, data, [j for j in joints if j not in drawn])
+    shapes += fallback_shapes(model, data, [j for j in joints if j not in drawn])
     # joint frames in the world at every frame, true (False) and estimated (True)
     poses = {
-        estimate: _joint_poses(model, data, track.of(estimate)[0]) for estimate in (False, True)
+        estimate: joint_poses(model, data, track.of(estimate)[0]) for estimate in (False, True)
     }
-    lower, upper = _bounding_box(shapes, poses[False])
+    lower, upper = bounding_box(shapes, poses[False])
     size = max(float(np.max(upper - lower)), 0.1)
     if velocity_scale is None:
-        velocity_scale = _default_velocity_scale(track.q1_dot, size)
+        velocity_scale = default_velocity_scale(track.q1_dot, size)
     if deflection_gain is None:
-        deflection_gain = _default_deflection_gain(track.q1, track.q2)
+        deflection_gain = default_deflection_gain(track.q1, track.q2)
 
-    window = _RecordingWindow()
+    window = RecordingWindow()
     vis = meshcat.Visualizer(window=window)
-    materials = _Materials(true_color, ghost_color, ghost_opacity, motor_color)
-    names = {j: _node_name(model.names[j]) for j in joints}
-    _draw_bodies(vis[_ROOT], shapes, names, materials)
-    offsets = _gauge_offsets(shapes, model, axes, size)
-    gauge_frames = {j: _gauge_frame(model, j, axes[j - 1], offsets[j - 1]) for j in joints}
-    _draw_gauges(vis[_ROOT], gauge_frames, names, materials, _Gauge(size))
+    materials = Materials(true_color, ghost_color, ghost_opacity, motor_color)
+    names = {j: node_name(model.names[j]) for j in joints}
+    draw_bodies(vis[ROOT], shapes, names, materials)
+    offsets = gauge_offsets(shapes, model, axes, size)
+    gauge_frames = {j: gauge_frame(model, j, axes[j - 1], offsets[j - 1]) for j in joints}
+    draw_gauges(vis[ROOT], gauge_frames, names, materials, Gauge(size))
 
     animation = Animation(default_framerate=fps)
     for body, estimate in (("robot", False), ("ghost", True)):
-        pose = _joint_poses(model, data, still.of(estimate)[0])
-        _pose_body(
-            vis[_ROOT][body], names, prismatic, still.of(estimate), pose,
+        pose = joint_poses(model, data, still.of(estimate)[0])
+        pose_body(
+            vis[ROOT][body], names, prismatic, still.of(estimate), pose,
             velocity_scale, deflection_gain,
         )  # fmt: skip
         if frames.size > 1:
-            _animate_body(
-                animation, vis[_ROOT][body], names, prismatic, track.of(estimate),
+            animate_body(
+                animation, vis[ROOT][body], names, prismatic, track.of(estimate),
                 poses[estimate], frames, fps, velocity_scale, deflection_gain,
             )  # fmt: skip
 
-    _set_stage(vis, lower, upper, poses[False], size)
+    set_stage(vis, lower, upper, poses[False], size)
     if legend:
-        _add_legend(
+        add_legend(
             vis, robot.name, (start, end), speed, velocity_scale, deflection_gain, error_gain,
             (true_color, ghost_color, motor_color), any(prismatic),
         )  # fmt: skip
@@ -267,3 +275,134 @@ def build_scene(
         velocity_scale=float(velocity_scale),
         deflection_gain=float(deflection_gain),
     )
+
+
+# ------------------------------------------------------------------------ checks of the inputs
+def _check_options(
+    *,
+    speed,
+    fps,
+    opacity,
+    geometry,
+    velocity_scale,
+    deflection_gain,
+    error_gain,
+    colors,
+    max_triangles,
+) -> None:
+    """Raise ReplayError naming the first option of :func:`build_scene` out of range."""
+    for name, value in (("speed", speed), ("fps", fps)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ReplayError(f"{name} must be a positive number, got {value!r}")
+    if fps > 240:
+        raise ReplayError(f"fps must be at most 240, got {fps!r}")
+    if not 0.0 < opacity < 1.0:
+        raise ReplayError(f"ghost_opacity must be in (0, 1), got {opacity!r}")
+    if geometry not in ("visual", "collision"):
+        raise ReplayError(f"geometry must be 'visual' or 'collision', got {geometry!r}")
+    for name, value in (
+        ("velocity_scale", velocity_scale),
+        ("deflection_gain", deflection_gain),
+        ("error_gain", error_gain),
+    ):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ReplayError(f"{name} must be a positive number, got {value!r}")
+    if max_triangles is not None and not (
+        isinstance(max_triangles, (int, np.integer))
+        and not isinstance(max_triangles, bool)
+        and max_triangles >= 4
+    ):
+        raise ReplayError(
+            f"max_triangles must be an integer of at least 4 or None, got {max_triangles!r}"
+        )
+    true_color, ghost_color = colors
+    if true_color == ghost_color:
+        raise ReplayError(f"ghost_color must differ from true_color, both are {true_color:#08x}")
+
+
+def _check_result(result: SimulationResult, robot: ElasticRobot) -> None:
+    """Raise ResultFileError unless ``result`` was computed for ``robot``, with its shapes.
+
+    A ``robot`` that is not an ElasticRobot is a ReplayError.
+    """
+    if not isinstance(result, SimulationResult):
+        raise ResultFileError(f"expected a SimulationResult, got {type(result).__name__}")
+    if not isinstance(robot, ElasticRobot):
+        raise ReplayError(f"robot must be an ElasticRobot, got {type(robot).__name__}")
+    if result.robot_fingerprint != robot.fingerprint():
+        raise ResultFileError(
+            f"the result was computed for robot {result.robot_name!r} (fingerprint "
+            f"{result.robot_fingerprint}), not for robot {robot.name!r} (fingerprint "
+            f"{robot.fingerprint()}); give the robot it was computed for"
+        )
+    shape = (4, robot.nv)
+    if result.x.shape[1:] != shape or result.x_hat.shape[1:] != shape:
+        raise ResultFileError(
+            f"result arrays have shapes x {result.x.shape}, x_hat {result.x_hat.shape}; "
+            f"expected (N, 4, {robot.nv}) for robot {robot.name!r}"
+        )
+    if result.reference.shape[1:] != (3, robot.nv):
+        raise ResultFileError(
+            f"result reference has shape {result.reference.shape}, expected (N, 3, {robot.nv})"
+        )
+
+
+# --------------------------------------------------------------- the result at the frame times
+def _finite_samples(result: SimulationResult) -> int:
+    """Number of leading samples without NaN or inf (a diverged run ends early)."""
+    count = len(result.t)
+    columns = [
+        result.t.reshape(count, 1),
+        result.x.reshape(count, -1),
+        result.x_hat.reshape(count, -1),
+        result.reference[:, :2].reshape(count, -1),
+    ]
+    bad = np.flatnonzero(~np.isfinite(np.hstack(columns)).all(axis=1))
+    if bad.size:
+        count = int(bad[0])
+    if count == 0:
+        raise ResultFileError(f"the result for robot {result.robot_name!r} has no finite samples")
+    if np.any(np.diff(result.t[:count]) <= 0):
+        raise ResultFileError("the result's sample times are not strictly increasing")
+    return count
+
+
+def _frame_numbers(duration: float, speed: float, fps: float) -> np.ndarray:
+    """Frame numbers covering ``duration`` [s] of simulated time, the last exactly at its end."""
+    last = duration / speed * fps
+    frames = np.arange(math.floor(last + 1e-9) + 1, dtype=float)
+    if last - frames[-1] > 1e-6:
+        frames = np.append(frames, last)
+    return frames
+
+
+class _Trajectory:
+    """True and estimated joint quantities interpolated at given times, each shape (F, n).
+
+    The estimate is drawn with its errors magnified by ``error_gain``: q1 + error_gain (x̂1 + qd
+    - q1), and likewise for the link velocity and the motor angle.
+    """
+
+    def __init__(
+        self, result: SimulationResult, samples: int, times: np.ndarray, error_gain: float
+    ) -> None:
+        t = result.t[:samples]
+
+        def at(array: np.ndarray) -> np.ndarray:
+            array = array[:samples]
+            return np.column_stack(
+                [np.interp(times, t, array[:, k]) for k in range(array.shape[1])]
+            )
+
+        self.q1 = at(result.q1)
+        self.q1_dot = at(result.q1_dot)
+        self.q2 = at(result.q2)
+        self.q1_hat = self.q1 + error_gain * (at(result.q1_hat) - self.q1)
+        self.q1_dot_hat = self.q1_dot + error_gain * (at(result.q1_dot_hat) - self.q1_dot)
+        self.q2_hat = self.q2 + error_gain * (at(result.q2_hat) - self.q2)
+
+    def of(self, estimate: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Link angles, link velocities and motor angles, true or estimated."""
+        if estimate:
+            return self.q1_hat, self.q1_dot_hat, self.q2_hat
+        return self.q1, self.q1_dot, self.q2

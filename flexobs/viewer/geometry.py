@@ -1,7 +1,8 @@
-"""The shapes drawn for each link: the URDF's visual or collision geometry, or simple stand-ins.
+"""What a replay draws for each link, and where: transforms, joint frames and shapes.
 
-Geometry comes from the URDF through Pinocchio (meshes resolved by :mod:`.meshes`) and is
-converted to meshcat geometry; a joint without any gets a sphere and rods to its children.
+The shapes are the URDF's visual or collision geometry, read through Pinocchio (mesh files found
+and simplified by :mod:`.meshes`) and converted to meshcat geometry; a joint without any gets a
+sphere and rods to its children. The joint frames come from Pinocchio's forward kinematics.
 """
 
 from __future__ import annotations
@@ -15,13 +16,87 @@ import pinocchio as pin
 
 from ..errors import MeshNotFoundError, URDFError
 from ..model.robot import ElasticRobot
-from .kinematics import _child_offsets
-from .meshes import _check_meshes, _package_folders
-from .transforms import _Y_TO_Z, _box_corners, _rotation_y_to, _transform_points
+from .meshes import check_meshes, package_folders, simplify_triangles
+
+__all__ = [
+    "Y_TO_Z", "translation", "rotation_y_to", "transform_points", "box_corners", "quaternions",
+    "joint_axes", "joint_poses", "child_offsets", "Shape", "load_shapes", "fallback_shapes",
+]  # fmt: skip
 
 
+# meshcat's cylinders are along y, Pinocchio's along z
+Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
+
+
+def translation(offset) -> np.ndarray:
+    """The (4, 4) transform that translates by ``offset``, shape (3,) [m]."""
+    matrix = np.eye(4)
+    matrix[:3, 3] = offset
+    return matrix
+
+
+def rotation_y_to(direction: np.ndarray) -> np.ndarray:
+    """A rotation (3, 3) taking the y axis to the unit vector ``direction``."""
+    y = np.array([0.0, 1.0, 0.0])
+    return pin.Quaternion.FromTwoVectors(y, direction).toRotationMatrix()
+
+
+def transform_points(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Points (P, 3) moved by the transform ``matrix`` (4, 4)."""
+    return points @ matrix[:3, :3].T + matrix[:3, 3]
+
+
+def box_corners(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """The 8 corners (8, 3) of the axis-aligned box from ``low`` to ``high``, shape (3,)."""
+    return np.array(
+        [[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])]
+    )
+
+
+def quaternions(rotations: np.ndarray) -> np.ndarray:
+    """three.js quaternions (x, y, z, w), shape (F, 4), of rotation matrices (F, 3, 3)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(rotations).as_quat()
+
+
+# -------------------------------------------------------------------------------- joint frames
+def joint_axes(model: pin.Model, data: pin.Data) -> tuple[list[np.ndarray], list[bool]]:
+    """Unit axis of every joint in its own frame, and whether it is prismatic."""
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    axes, prismatic = [], []
+    for j in range(1, model.njoints):
+        subspace = np.asarray(data.joints[j].S).reshape(6)
+        linear, angular = subspace[:3], subspace[3:]
+        is_prismatic = np.linalg.norm(angular) < 1e-12
+        axis = linear if is_prismatic else angular
+        axes.append(axis / np.linalg.norm(axis))
+        prismatic.append(bool(is_prismatic))
+    return axes, prismatic
+
+
+def joint_poses(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """Placement of every joint frame in the world for each row of q, shape (F, njoints-1, 4, 4)."""
+    poses = np.empty((q.shape[0], model.njoints - 1, 4, 4))
+    for f, configuration in enumerate(q):
+        pin.forwardKinematics(model, data, configuration)
+        for j in range(1, model.njoints):
+            poses[f, j - 1] = data.oMi[j].homogeneous
+    return poses
+
+
+def child_offsets(model: pin.Model, joint: int) -> list[np.ndarray]:
+    """Positions (3,) of the joint's child joints in its frame [m]."""
+    return [
+        np.asarray(model.jointPlacements[c].translation)
+        for c in range(1, model.njoints)
+        if model.parents[c] == joint
+    ]
+
+
+# -------------------------------------------------------------------------------------- shapes
 @dataclass
-class _Shape:
+class Shape:
     """One piece of drawn geometry, fixed to a joint frame."""
 
     joint: int  # Pinocchio joint index, 0 for the fixed base
@@ -30,13 +105,18 @@ class _Shape:
     corners: np.ndarray  # (8, 3) corners of its bounding box in the joint frame
 
 
-def _load_shapes(robot: ElasticRobot, kind: str, package_dirs) -> list[_Shape]:
-    """The URDF's visual or collision geometry, or nothing if the robot has no URDF."""
+def load_shapes(
+    robot: ElasticRobot, kind: str, package_dirs, max_triangles: int | None
+) -> list[Shape]:
+    """The URDF's visual or collision geometry, or nothing if the robot has no URDF.
+
+    Meshes keep at most ``max_triangles`` triangles each (None: all of them).
+    """
     if robot.urdf_path is None:
         return []
     urdf = Path(robot.urdf_path)
-    folders = _package_folders(urdf, package_dirs)
-    _check_meshes(urdf, kind, folders)
+    folders = package_folders(urdf, package_dirs)
+    check_meshes(urdf, kind, folders)
     geometry_type = pin.GeometryType.VISUAL if kind == "visual" else pin.GeometryType.COLLISION
     try:
         geometry_model = pin.buildGeomFromUrdf(
@@ -50,23 +130,23 @@ def _load_shapes(robot: ElasticRobot, kind: str, package_dirs) -> list[_Shape]:
         raise URDFError(f"cannot load the {kind} geometry of {str(urdf)!r}: {exc}") from exc
     shapes = []
     for item in geometry_model.geometryObjects:
-        converted = _meshcat_geometry(item.geometry)
+        converted = _meshcat_geometry(item.geometry, max_triangles)
         if converted is None:
             continue
         geometry, intrinsic = converted
         placement = item.placement.homogeneous
         shapes.append(
-            _Shape(
+            Shape(
                 joint=int(item.parentJoint),
                 placement=placement @ intrinsic,
                 geometry=geometry,
-                corners=_transform_points(placement, _aabb_corners(item.geometry)),
+                corners=transform_points(placement, _aabb_corners(item.geometry)),
             )
         )
     return shapes
 
 
-def _meshcat_geometry(shape):
+def _meshcat_geometry(shape, max_triangles: int | None):
     """A meshcat geometry for a coal shape and the rotation meshcat's convention needs."""
     import meshcat.geometry as mg
 
@@ -79,29 +159,29 @@ def _meshcat_geometry(shape):
     if kind == "Ellipsoid":
         return mg.Ellipsoid(list(np.asarray(shape.radii))), identity
     if kind == "Cylinder":
-        return mg.Cylinder(2.0 * float(shape.halfLength), float(shape.radius)), _Y_TO_Z
+        return mg.Cylinder(2.0 * float(shape.halfLength), float(shape.radius)), Y_TO_Z
     if kind == "Cone":
         cone = mg.Cylinder(
             2.0 * float(shape.halfLength), radiusTop=0.0, radiusBottom=float(shape.radius)
         )
-        return cone, _Y_TO_Z
+        return cone, Y_TO_Z
     if kind == "Capsule":
         from pinocchio.visualize.meshcat_visualizer import createCapsule
 
         return createCapsule(2.0 * float(shape.halfLength), float(shape.radius)), identity
     if hasattr(shape, "num_tris") and hasattr(shape, "tri_indices"):  # a triangle mesh
         triangles = [shape.tri_indices(k) for k in range(shape.num_tris)]
-        return _IndexedMesh.of(shape.vertices(), triangles), identity
+        return _IndexedMesh.of(shape.vertices(), triangles, max_triangles), identity
     if hasattr(shape, "points") and hasattr(shape, "polygons"):  # a convex hull
         triangles = [shape.polygons(k) for k in range(shape.num_polygons)]
-        return _IndexedMesh.of(shape.points(), triangles), identity
+        return _IndexedMesh.of(shape.points(), triangles, max_triangles), identity
     return None
 
 
 def _aabb_corners(shape) -> np.ndarray:
     """The 8 corners (8, 3) of a coal shape's bounding box in its own frame [m]."""
     shape.computeLocalAABB()
-    return _box_corners(np.asarray(shape.aabb_local.min_), np.asarray(shape.aabb_local.max_))
+    return box_corners(np.asarray(shape.aabb_local.min_), np.asarray(shape.aabb_local.max_))
 
 
 class _IndexedMesh:
@@ -119,10 +199,12 @@ class _IndexedMesh:
         self.faces = np.ascontiguousarray(faces)
 
     @classmethod
-    def of(cls, vertices, triangles) -> _IndexedMesh:
-        """The mesh of coal's vertices and triangles (each indexable by 0, 1, 2)."""
+    def of(cls, vertices, triangles, max_triangles: int | None) -> _IndexedMesh:
+        """The mesh of coal's vertices and triangles (each indexable by 0, 1, 2), vertices
+        merged and simplified to at most ``max_triangles`` triangles (None: all kept)."""
         faces = np.array([[f[0], f[1], f[2]] for f in triangles], dtype=np.int64).reshape(-1, 3)
-        return cls(np.asarray(vertices, dtype=np.float32), faces)
+        vertices, faces = simplify_triangles(np.asarray(vertices, float), faces, max_triangles)
+        return cls(vertices, faces)
 
     def intrinsic_transform(self) -> np.ndarray:
         return np.eye(4)
@@ -159,7 +241,7 @@ class _IndexedMesh:
         }
 
 
-def _fallback_shapes(model: pin.Model, data: pin.Data, joints: list[int]) -> list[_Shape]:
+def fallback_shapes(model: pin.Model, data: pin.Data, joints: list[int]) -> list[Shape]:
     """A sphere at each joint, rods to its child joints (at a tip: to twice its centre of mass)."""
     if not joints:
         return []
@@ -173,23 +255,23 @@ def _fallback_shapes(model: pin.Model, data: pin.Data, joints: list[int]) -> lis
     radius = 0.03 * reach
     shapes = []
     for j in joints:
-        ends = _child_offsets(model, j)
+        ends = child_offsets(model, j)
         if not ends and np.linalg.norm(model.inertias[j].lever) > 1e-6:
             ends = [2.0 * np.asarray(model.inertias[j].lever)]
         shapes.append(
-            _Shape(j, np.eye(4), mg.Sphere(1.5 * radius), _cube_corners(np.zeros(3), 1.5 * radius))
+            Shape(j, np.eye(4), mg.Sphere(1.5 * radius), _cube_corners(np.zeros(3), 1.5 * radius))
         )
         for end in ends:
             length = float(np.linalg.norm(end))
             if length < 1e-6:
                 continue
             placement = np.eye(4)
-            placement[:3, :3] = _rotation_y_to(end / length)
+            placement[:3, :3] = rotation_y_to(end / length)
             placement[:3, 3] = 0.5 * end
             corners = np.vstack([_cube_corners(np.zeros(3), radius), _cube_corners(end, radius)])
-            shapes.append(_Shape(j, placement, mg.Cylinder(length, radius), corners))
+            shapes.append(Shape(j, placement, mg.Cylinder(length, radius), corners))
     return shapes
 
 
 def _cube_corners(center: np.ndarray, half: float) -> np.ndarray:
-    return _box_corners(center - half, center + half)
+    return box_corners(center - half, center + half)

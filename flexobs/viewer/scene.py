@@ -1,17 +1,89 @@
-"""The replay scene: meshcat commands built once, then saved as a page or served live."""
+"""The replay scene: meshcat commands built once, then saved as a page or served live.
+
+Also the meshcat windows that need no server (one records the commands of a scene, one renders
+the static page in this process), living with meshcat's server subprocess (waiting for it,
+stopping it on Ctrl-C or SIGTERM), and the one way flexobs imports meshcat.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import html as html_lib
 import io
+import signal
+import subprocess
+import threading
+import time
+import warnings
 from pathlib import Path
 
 from ..errors import ReplayOutputError
-from .server import _drain, _stop_server, wait_for_servers
-from .windows import _import_meshcat, _OfflineWindow
 
-__all__ = ["ReplayScene"]
+__all__ = [
+    "ReplayScene", "wait_for_servers", "terminate_as_interrupt", "import_meshcat",
+    "RecordingWindow",
+]  # fmt: skip
+
+
+def import_meshcat():
+    """meshcat, imported without the DeprecationWarning its server module raises on import."""
+    with warnings.catch_warnings():
+        # meshcat 0.3.2 imports zmq.eventloop.ioloop, deprecated since pyzmq 17
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
+        import meshcat.servers.zmqserver  # noqa: F401 - imported here, under the filter
+
+    return meshcat
+
+
+class RecordingWindow:
+    """A meshcat window that only records the commands sent to it."""
+
+    def __init__(self) -> None:
+        self.commands: list = []
+
+    def send(self, command) -> None:
+        self.commands.append(command)
+
+
+class _OfflineWindow:
+    """A meshcat window that keeps the scene tree in this process instead of in a server.
+
+    ``get_scene`` runs meshcat's own server code for the static page on that tree, so the
+    page is the one ``Visualizer.static_html()`` gives with a server.
+    """
+
+    def __init__(self) -> None:
+        import_meshcat()
+        from meshcat.servers.tree import SceneTree
+        from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+        self._bridge = ZMQWebSocketBridge
+        self.tree = SceneTree()
+        self.zmq_socket = self  # meshcat's handler answers through zmq_socket.send
+        self._reply = b""
+
+    # the part of a zmq socket meshcat's handler uses
+    def send(self, data) -> None:
+        if isinstance(data, bytes):
+            self._reply = data
+            return
+        import umsgpack
+
+        lowered = data.lower()
+        # single-precision floats: the animation is most of the page and needs no more
+        packed = umsgpack.packb(lowered, force_float_precision="single")
+        self._handle([lowered["type"].encode(), lowered["path"].encode(), packed])
+
+    def forward_to_websockets(self, frames) -> None:
+        pass  # no browser is connected
+
+    def get_scene(self) -> str:
+        self._handle([b"get_scene"])
+        return self._reply.decode("utf-8")
+
+    def _handle(self, frames) -> None:
+        self._bridge.handle_zmq(self, frames)
 
 
 class ReplayScene:
@@ -67,7 +139,7 @@ class ReplayScene:
         It is meshcat's own ``Visualizer.static_html()``, computed without a server (with
         single-precision numbers, which keeps the page small).
         """
-        meshcat = _import_meshcat()
+        meshcat = import_meshcat()
 
         visualizer = meshcat.Visualizer(window=_OfflineWindow())
         self.send(visualizer)
@@ -112,7 +184,7 @@ class ReplayScene:
         ReplayOutputError
             If meshcat's server cannot be started.
         """
-        meshcat = _import_meshcat()
+        meshcat = import_meshcat()
 
         if self.visualizer is None:
             try:
@@ -170,3 +242,68 @@ class ReplayScene:
             f"ReplayScene(robot={self.robot_name!r}, t={start:g}..{end:g} s, "
             f"speed={self.speed:g}, frames={self.n_frames}, url={self.url!r})"
         )
+
+
+# ----------------------------------------------------------------- meshcat's server subprocess
+def wait_for_servers(scenes) -> None:
+    """Block until every server the scenes started has stopped, or Ctrl-C (or SIGTERM).
+
+    The servers keep running; stop them with :meth:`ReplayScene.close`.
+    """
+    processes = [
+        process
+        for scene in scenes
+        if (process := getattr(getattr(scene.visualizer, "window", None), "server_proc", None))
+    ]
+    with terminate_as_interrupt(), contextlib.suppress(KeyboardInterrupt):
+        while any(process.poll() is None for process in processes):
+            time.sleep(0.2)
+
+
+@contextlib.contextmanager
+def terminate_as_interrupt():
+    """Within the block, SIGTERM raises KeyboardInterrupt like Ctrl-C (main thread only).
+
+    Python's default SIGTERM ends the process without running ``finally`` blocks, which would
+    leave meshcat's server subprocess running.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_keyboard_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _drain(process) -> None:
+    """Read and drop what meshcat's server prints (a line per browser connection), so that a
+    long session never fills the pipes meshcat gave it and blocks it."""
+    for stream in (process.stdout, process.stderr):
+        if stream is not None:
+            threading.Thread(target=_discard, args=(stream,), daemon=True).start()
+
+
+def _discard(stream) -> None:
+    with contextlib.suppress(OSError, ValueError):
+        for _ in iter(lambda: stream.read(4096), b""):
+            pass
+
+
+def _stop_server(process) -> None:
+    """Terminate meshcat's server subprocess (kill it after 5 s) and close its pipes."""
+    if process.poll() is None:
+        process.terminate()
+        try:
+            process.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+    for stream in (process.stdout, process.stderr):
+        if stream is not None:
+            stream.close()

@@ -1,18 +1,24 @@
-"""The stage around the robot: background, floor, and a camera that frames the whole motion."""
+"""Around the robot: background, floor, a camera that frames the whole motion, and the legend
+(colours, scales and speed) as an image fixed to the camera."""
 
 from __future__ import annotations
 
+import io
 import math
 
 import numpy as np
 
-from .transforms import _Y_TO_Z, _translation
+from .drawing import color_word, nice_floor
+from .geometry import Y_TO_Z, translation
 
-_ROOT = "flexobs"  # the meshcat node everything of a replay is drawn under
+__all__ = ["ROOT", "bounding_box", "set_stage", "add_legend"]
+
+
+ROOT = "flexobs"  # the meshcat node everything of a replay is drawn under
 _FOV = 75.0  # meshcat's default camera, vertical field of view [deg]
 
 
-def _bounding_box(shapes, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def bounding_box(shapes, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World bounding box (lower, upper corners [m]) of the true robot over the animation.
 
     ``poses`` (F, n, 4, 4) are the joint frames at every frame; at most 40 of them are sampled.
@@ -32,7 +38,7 @@ def _bounding_box(shapes, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return points.min(axis=0), points.max(axis=0)
 
 
-def _set_stage(vis, lower: np.ndarray, upper: np.ndarray, poses: np.ndarray, size: float) -> None:
+def set_stage(vis, lower: np.ndarray, upper: np.ndarray, poses: np.ndarray, size: float) -> None:
     """Light background, a floor under the robot, and a camera that frames the motion."""
     import meshcat.geometry as mg
 
@@ -49,12 +55,12 @@ def _set_stage(vis, lower: np.ndarray, upper: np.ndarray, poses: np.ndarray, siz
     up = np.array([0.0, 0.0, 1.0]) - direction[2] * direction
     up /= np.linalg.norm(up)
     target = center - 0.1 * distance * math.tan(math.radians(_FOV / 2)) * up
-    floor = vis[_ROOT]["floor"]
+    floor = vis[ROOT]["floor"]
     floor.set_object(mg.Cylinder(0.002 * size, 1.5 * size), mg.MeshLambertMaterial(color=0xE4E4E4))
     floor_height = min(0.0, float(lower[2])) - 0.01 * size
-    floor.set_transform(_translation([center[0], center[1], floor_height]) @ np.linalg.inv(_Y_TO_Z))
+    floor.set_transform(translation([center[0], center[1], floor_height]) @ np.linalg.inv(Y_TO_Z))
     # meshcat's orbit controls turn about the world origin, so the robot is moved there
-    vis[_ROOT].set_transform(_translation(-target))
+    vis[ROOT].set_transform(translation(-target))
     offset = distance * direction
     # meshcat's camera sits in a frame turned by +90 degrees about x (three.js is y-up)
     vis["/Cameras/default/rotated/<object>"].set_property(
@@ -80,3 +86,80 @@ def _view_direction(poses: np.ndarray) -> np.ndarray:
     side = np.cross(np.array([0.0, 0.0, 1.0]), horizontal)
     direction = horizontal + 0.55 * side + 0.45 * np.array([0.0, 0.0, 1.0])
     return direction / np.linalg.norm(direction)
+
+
+# ---------------------------------------------------------------------------------- the legend
+def add_legend(
+    vis, name, span, speed, velocity_scale, gain, error_gain, colors, has_prismatic
+) -> None:
+    """A legend panel fixed to the camera, at the bottom of the view.
+
+    Parameters
+    ----------
+    vis : meshcat.Visualizer
+    name : str
+        The robot's name.
+    span : tuple of float
+        First and last time shown [s].
+    speed : float
+        Playback speed.
+    velocity_scale : float
+        Bar length per unit velocity [m per rad/s].
+    gain, error_gain : float
+        Magnification of the deflection q2 - q1, and of the estimation errors.
+    colors : tuple of int
+        Colours 0xRRGGBB of the true robot, the estimate and the true motor needles.
+    has_prismatic : bool
+        Whether some joint is prismatic (its velocities are in m/s).
+    """
+    import meshcat.geometry as mg
+
+    true_word, ghost_word, motor_word = (color_word(c) for c in colors)
+    reference = nice_floor(0.1 / velocity_scale) if velocity_scale else 1.0
+    unit = "rad/s (m/s)" if has_prismatic else "rad/s"
+    lines = [
+        rf"{name}: solid {true_word} = true robot $q_1$, translucent {ghost_word} = "
+        rf"estimate $\hat{{x}}_1 + q_d$"
+        + ("" if error_gain == 1 else rf" with its errors magnified $\times${error_gain:g}"),
+        rf"bars on the joint axes: velocity $\dot q_1$ ({true_word} core) and its estimate "
+        rf"$\hat{{x}}_2 + \dot q_d$ ({ghost_word} sleeve); {reference * velocity_scale:.3g} m "
+        rf"= {reference:g} {unit}",
+        rf"gauges: motor $q_2$ ({motor_word}) and $\hat{{x}}_3$ ({ghost_word}) against the link; "
+        rf"$q_2 - q_1$ magnified $\times${gain:g}",
+        rf"t = {span[0]:g} to {span[1]:g} s at speed $\times${speed:g}; play, pause and the "
+        "time slider are under Open Controls > Animations",
+    ]
+    png, aspect = _legend_png(lines)
+    height = 0.2
+    width = height * aspect
+    half_height = math.tan(math.radians(_FOV / 2))
+    texture = mg.ImageTexture(mg.PngImage(png))
+    # front faces only: the panel is a thin box seen from the camera
+    material = mg.MeshBasicMaterial(map=texture, transparent=True, depthTest=False, side=0)
+    node = vis["/Cameras/default/rotated/<object>/flexobs_legend"]
+    node.set_object(mg.Box([width, height, 1e-4]), material)
+    node.set_transform(translation([0.0, -half_height + 0.5 * height + 0.02, -1.0]))
+
+
+def _legend_png(lines: list[str]) -> tuple[bytes, float]:
+    """The legend as PNG bytes (black text on translucent white) and its width/height."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    width, height = 10.0, 0.32 * len(lines) + 0.16
+    figure = Figure(figsize=(width, height), dpi=110)
+    FigureCanvasAgg(figure)
+    figure.patch.set_facecolor((1.0, 1.0, 1.0, 0.82))
+    for i, line in enumerate(lines):
+        figure.text(
+            0.012,
+            1.0 - (0.08 + 0.32 * i + 0.16) / height,
+            line,
+            fontsize=11,
+            color="black",
+            va="center",
+            ha="left",
+        )
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", facecolor=figure.get_facecolor())
+    return buffer.getvalue(), width / height
