@@ -1,17 +1,18 @@
-"""Figures of observer errors, after Figs. 1-3 of the paper (matplotlib, no display needed)."""
+"""Figures of observer errors, after Figs. 1-3 of the paper, written to files.
+
+The figures are drawn on :class:`matplotlib.figure.Figure` objects with the Agg canvas, without
+pyplot: no display is needed, and importing this module leaves the process's matplotlib backend
+alone (inline figures in a notebook keep working).
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")  # files only: never open a window
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..io.results import SimulationResult  # noqa: E402
+from ..io.results import SimulationResult
 
 __all__ = ["plot_error_components", "plot_w_squared", "plot_error_norms"]
 
@@ -32,7 +33,8 @@ def plot_error_components(
     t_max: float = 5.0,
 ) -> Path:
     """Fig. 1: the four error components of one joint against time [s], one curve per run."""
-    figure, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
+    figure = _figure((10, 6.5))
+    axes = figure.subplots(2, 2, sharex=True)
     for result, label in zip(results, labels, strict=True):
         for i, axis in enumerate(axes.flat):
             axis.plot(result.t, result.error[:, i, joint], label=label, linewidth=1.2)
@@ -53,7 +55,8 @@ def plot_w_squared(
     results: Sequence[SimulationResult], labels: Sequence[str], joint: int, path, title=""
 ) -> Path:
     """Figs. 2 and 3: ‖w_k‖² = Σ_j x̃_jk² of joint ``joint`` (0-based), log scale."""
-    figure, axis = plt.subplots(figsize=(7.5, 4.5))
+    figure = _figure((7.5, 4.5))
+    axis = figure.subplots()
     for result, label in zip(results, labels, strict=True):
         axis.semilogy(result.t, result.w_squared(joint), label=label, linewidth=1.2)
     _tolerance_floor(axis, results, squared=True)
@@ -68,7 +71,8 @@ def plot_w_squared(
 
 def plot_error_norms(results: Sequence[SimulationResult], labels: Sequence[str], path, title=""):
     """‖x̃(t)‖ of every run on a log scale."""
-    figure, axis = plt.subplots(figsize=(7.5, 4.5))
+    figure = _figure((7.5, 4.5))
+    axis = figure.subplots()
     for result, label in zip(results, labels, strict=True):
         axis.semilogy(result.t, np.maximum(result.error_norm, 1e-300), label=label, linewidth=1.2)
     _tolerance_floor(axis, results, squared=False)
@@ -93,9 +97,18 @@ def _tolerance_floor(axis, results, squared: bool) -> None:
         axis.set_ylim(bottom=bottom)
 
 
+def _figure(size: tuple[float, float]):
+    """A figure of ``size`` (width, height) [inch] on the Agg canvas, unknown to pyplot."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=size)
+    FigureCanvasAgg(figure)
+    return figure
+
+
 def _save(figure, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=110)
-    plt.close(figure)
     return path
