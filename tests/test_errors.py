@@ -534,5 +534,5 @@ def test_cli_info_prints_every_joint(arguments: list[str], joint_names: tuple[st
     assert result.stderr == ""
     table = result.stdout.splitlines()
     for name in joint_names:
-        assert any(line.split()[0] == name for line in table[2:]), result.stdout
-    assert len(table) == 2 + len(joint_names)
+        assert any(line.split()[0] == name for line in table[3:]), result.stdout
+    assert len(table) == 3 + len(joint_names)  # name, source and header lines

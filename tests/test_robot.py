@@ -442,7 +442,7 @@ def test_stiffness_and_rotor_inertia_forms(ur5: ElasticRobot) -> None:
     K = 0.5 * (K + K.T)
     matrix = ElasticRobot(ur5.model, K, 0.25)
     np.testing.assert_array_equal(matrix.K, K)
-    assert "off-diagonal" in matrix.describe()
+    assert "off-diagonal" in matrix.table()
 
 
 @given(data=st.data())

@@ -18,7 +18,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
     from ..model.registry import load
 
     robot = load(args.robot, args.stiffness, args.rotor_inertia)
-    print(robot.describe())
+    print(robot.table())
     return 0
 
 

@@ -19,12 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ResultFileError
+from ..errors import ArgumentError, ArgumentTypeError, ResultFileError
 
 __all__ = ["SimulationResult", "load_result"]
 
 _FORMAT = "flexobs-simulation-result"
-_FORMAT_VERSION = 1
+# Version 2 adds the robot's description ("robot"); version 1 files still load.
+_FORMAT_VERSION = 2
+_READABLE_VERSIONS = (1, 2)
 _ARRAYS = ("t", "x", "x_hat", "u", "reference", "xi")
 
 
@@ -62,6 +64,11 @@ class SimulationResult:
         The integrator's or the divergence check's message.
     stats : dict
         Counters: right-hand-side evaluations, wall time [s].
+    robot : dict
+        The robot's :meth:`ElasticRobot.describe`: name, source, joint names and types, K and
+        B3, fingerprints; enough for :func:`flexobs.models.robot_from_description` to rebuild
+        it. A result of flexobs 0.1 (file format 1) holds only ``name``, ``fingerprint`` and
+        ``joint_names`` here; so does a result built without a description.
     """
 
     t: np.ndarray
@@ -77,6 +84,26 @@ class SimulationResult:
     status: str = "completed"
     message: str = ""
     stats: dict = field(default_factory=dict)
+    robot: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.robot, dict):
+            raise ArgumentTypeError(
+                f"robot must be a dict made by ElasticRobot.describe(), got "
+                f"{type(self.robot).__name__}"
+            )
+        stated = {
+            "name": self.robot_name,
+            "fingerprint": self.robot_fingerprint,
+            "joint_names": list(self.joint_names),
+        }
+        for key, value in stated.items():
+            if key in self.robot and self.robot[key] != value:
+                raise ArgumentError(
+                    f"robot[{key!r}] = {self.robot[key]!r} disagrees with the result's "
+                    f"{'robot_' + key if key != 'joint_names' else key} = {value!r}"
+                )
+        self.robot = {**stated, **self.robot}
 
     # ------------------------------------------------------------------ derived quantities
     @property
@@ -161,6 +188,7 @@ class SimulationResult:
             "status": self.status,
             "message": self.message,
             "stats": self.stats,
+            "robot": self.robot,
         }
         arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
         tmp = path.with_name(path.name + ".part")
@@ -208,14 +236,22 @@ class SimulationResult:
             raise ResultFileError(f"result file {str(path)!r} is corrupt: metadata is not a table")
         if meta.get("format") != _FORMAT:
             raise ResultFileError(f"result file {str(path)!r} is not a flexobs simulation result")
-        if meta.get("format_version") != _FORMAT_VERSION:
+        version = meta.get("format_version")
+        if isinstance(version, bool) or version not in _READABLE_VERSIONS:
             raise ResultFileError(
-                f"result file {str(path)!r} has format version {meta.get('format_version')}, "
-                f"this flexobs reads version {_FORMAT_VERSION}"
+                f"result file {str(path)!r} has format version {version!r}, this flexobs "
+                f"reads versions {', '.join(map(str, _READABLE_VERSIONS))}"
             )
+        if version >= 2:
+            required += ("robot",)
         missing = [key for key in required if key not in meta]
         if missing:
             raise ResultFileError(f"result file {str(path)!r} is corrupt: metadata lacks {missing}")
+        robot = meta.get("robot", {})
+        if not isinstance(robot, dict):
+            raise ResultFileError(
+                f"result file {str(path)!r} is corrupt: the robot description is not a table"
+            )
         n_samples = arrays["t"].shape[0]
         for name in _ARRAYS:
             if arrays[name].shape[:1] != (n_samples,):
@@ -223,16 +259,20 @@ class SimulationResult:
                     f"result file {str(path)!r} is corrupt: {name} has shape "
                     f"{arrays[name].shape}, expected {n_samples} samples"
                 )
-        return cls(
-            **arrays,
-            robot_name=meta["robot_name"],
-            robot_fingerprint=meta["robot_fingerprint"],
-            joint_names=tuple(meta["joint_names"]),
-            settings=meta["settings"],
-            status=meta["status"],
-            message=meta["message"],
-            stats=meta["stats"],
-        )
+        try:
+            return cls(
+                **arrays,
+                robot_name=meta["robot_name"],
+                robot_fingerprint=meta["robot_fingerprint"],
+                joint_names=tuple(meta["joint_names"]),
+                settings=meta["settings"],
+                status=meta["status"],
+                message=meta["message"],
+                stats=meta["stats"],
+                robot=robot,
+            )
+        except ArgumentError as exc:
+            raise ResultFileError(f"result file {str(path)!r} is corrupt: {exc}") from exc
 
     def to_csv(self, path: str | Path) -> Path:
         """Write a flat table: time, then every true, estimated and error component, and u.

@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._validate import as_vector, min_eigenvalue
-from ..errors import ModelError, ParameterError, ShapeError
+from ..errors import ArgumentError, ArgumentTypeError, ModelError, ParameterError, ShapeError
 from .elastic_params import (
     check_joint_coverage,
     elastic_parameters_path,
@@ -51,6 +51,9 @@ class ElasticRobot:
         A name for reports; defaults to the model's name.
     urdf_path : str or pathlib.Path, optional
         The URDF the model came from, kept for drawing the robot.
+    source : dict, optional
+        How to rebuild the model, see :attr:`source`; by default ``{"kind": "urdf", "path":
+        ...}`` when ``urdf_path`` is given, else ``{"kind": "model"}``.
 
     Attributes
     ----------
@@ -66,6 +69,8 @@ class ElasticRobot:
         Rotor inertia matrix (diagonal), shape (n, n).
     rotor_inertia : numpy.ndarray
         Diagonal of B3, shape (n,).
+    joint_types : tuple of str
+        ``"revolute"`` or ``"prismatic"`` per joint.
     """
 
     def __init__(
@@ -76,6 +81,7 @@ class ElasticRobot:
         *,
         name: str | None = None,
         urdf_path: str | Path | None = None,
+        source: dict | None = None,
     ) -> None:
         if not isinstance(model, pin.Model):
             raise ModelError(f"model must be a pinocchio.Model, got {type(model).__name__}")
@@ -89,6 +95,7 @@ class ElasticRobot:
         self.joint_types = joint_types
         self.name = name or self.model.name or "robot"
         self.urdf_path = None if urdf_path is None else Path(urdf_path)
+        self._source = _check_source(source, self.urdf_path)
         self.K = stiffness_matrix(stiffness, self.joint_names)
         self.rotor_inertia = per_joint_vector(
             rotor_inertia, self.joint_names, "rotor_inertia", "kg·m² or kg"
@@ -110,6 +117,7 @@ class ElasticRobot:
         *,
         parameters_file: str | Path | None = None,
         name: str | None = None,
+        source: dict | None = None,
     ) -> ElasticRobot:
         """Load a robot from a URDF file.
 
@@ -124,6 +132,8 @@ class ElasticRobot:
             The elastic-parameters TOML file; by default ``<stem>.elastic.toml`` beside the URDF.
         name : str, optional
             A name for reports; defaults to the URDF's robot name.
+        source : dict, optional
+            See :attr:`source`; by default ``{"kind": "urdf", "path": <absolute path>}``.
 
         Raises
         ------
@@ -159,6 +169,7 @@ class ElasticRobot:
             rotor_inertia,
             name=name or loaded.robot_name,
             urdf_path=loaded.path,
+            source=source,
         )
 
     # ------------------------------------------------------------------ rigid-link terms
@@ -279,8 +290,29 @@ class ElasticRobot:
         """Upper joint limits, shape (n,) [rad] or [m]; +inf where unbounded."""
         return self.model.upperPositionLimit.copy()
 
+    @property
+    def source(self) -> dict:
+        """How to rebuild this robot, a new JSON-serialisable dict on every access.
+
+        One of ``{"kind": "bundled", "name": ...}`` (a model shipped with flexobs),
+        ``{"kind": "example-robot-data", "name": ...}``, ``{"kind": "urdf", "path": <absolute
+        path>}``, or ``{"kind": "model"}`` for a robot built from a ``pinocchio.Model`` in memory,
+        which cannot be rebuilt from a description.
+        """
+        return dict(self._source)
+
     def fingerprint(self) -> str:
         """A short hash of everything that defines the dynamics: kinematics, inertias, K, B3."""
+        digest = self._rigid_digest()
+        digest.update(self.K.tobytes())
+        digest.update(self.rotor_inertia.tobytes())
+        return digest.hexdigest()[:16]
+
+    def rigid_fingerprint(self) -> str:
+        """A short hash of the rigid links alone: joints, kinematics, inertias, gravity."""
+        return self._rigid_digest().hexdigest()[:16]
+
+    def _rigid_digest(self):
         digest = hashlib.sha256()
         digest.update(",".join(self.joint_names).encode())
         digest.update(",".join(self.joint_types).encode())
@@ -293,14 +325,148 @@ class ElasticRobot:
                 digest.update(np.asarray(axis, dtype=float).tobytes())
         digest.update(np.asarray(self.model.parents, dtype=np.int64).tobytes())
         digest.update(np.asarray(self.model.gravity.linear).tobytes())
-        digest.update(self.K.tobytes())
-        digest.update(self.rotor_inertia.tobytes())
-        return digest.hexdigest()[:16]
+        return digest
 
-    def describe(self) -> str:
-        """A table of the joints: type, limits, stiffness and rotor inertia."""
+    def describe(self) -> dict:
+        """What the robot is and how to rebuild it, JSON-serialisable.
+
+        Returns
+        -------
+        dict
+            ``name``; ``source`` (see :attr:`source`); ``joint_names`` and ``joint_types``
+            (``"revolute"`` or ``"prismatic"``), in the order of q1; ``stiffness``, the full
+            matrix K as nested lists, shape (n, n) [N·m/rad] between revolute joints, [N/m]
+            between prismatic ones; ``rotor_inertia``, the diagonal of B3, shape (n,) [kg·m²]
+            or [kg]; ``fingerprint`` (:meth:`fingerprint`) and ``rigid_fingerprint``
+            (:meth:`rigid_fingerprint`).
+
+        :func:`flexobs.models.robot_from_description` rebuilds the robot from it, and
+        :meth:`differences` compares a robot with it.
+        """
+        return {
+            "name": self.name,
+            "source": self.source,
+            "joint_names": list(self.joint_names),
+            "joint_types": list(self.joint_types),
+            "stiffness": self.K.tolist(),
+            "rotor_inertia": self.rotor_inertia.tolist(),
+            "fingerprint": self.fingerprint(),
+            "rigid_fingerprint": self.rigid_fingerprint(),
+        }
+
+    def differences(self, description: dict, *, label: str = "the description") -> list[str]:
+        """How this robot differs from a description made by :meth:`describe`.
+
+        Parameters
+        ----------
+        description : dict
+            A robot description, for instance :attr:`SimulationResult.robot`. Descriptions
+            from older files may hold only ``name``, ``fingerprint`` and ``joint_names``; what
+            is missing is not compared, and the fingerprint decides.
+        label : str
+            What the description is called in the lines, ``"the result"`` for instance.
+
+        Returns
+        -------
+        list of str
+            One readable line per difference (joint names and types, each joint's stiffness
+            and rotor inertia with both values and their units, coupling entries of K, and the
+            rigid links through their fingerprint when nothing more precise differs); empty
+            when the robot matches the description.
+        """
+        if not isinstance(description, dict):
+            raise ArgumentTypeError(
+                f"description must be a dict made by ElasticRobot.describe(), got "
+                f"{type(description).__name__}"
+            )
+        lines: list[str] = []
+        names = description.get("joint_names")
+        if names is not None and list(names) != list(self.joint_names):
+            if len(names) != self.nv:
+                return [
+                    f"number of joints: {self.nv} here {list(self.joint_names)}, "
+                    f"{len(names)} in {label} {list(names)}"
+                ]
+            for i, (here, there) in enumerate(zip(self.joint_names, names, strict=True)):
+                if here != there:
+                    lines.append(f"joint {i + 1}: named {here!r} here, {there!r} in {label}")
+        types = description.get("joint_types")
+        if types is not None and len(types) == self.nv:
+            for i, (here, there) in enumerate(zip(self.joint_types, types, strict=True)):
+                if here != there:
+                    lines.append(f"joint {self.joint_names[i]!r}: {here} here, {there} in {label}")
+        lines += self._elastic_differences(description, label)
+        compared_elastic = "stiffness" in description and "rotor_inertia" in description
+        if not lines:
+            rigid = description.get("rigid_fingerprint")
+            if rigid is not None and rigid != self.rigid_fingerprint():
+                lines.append(
+                    "the links' kinematics or inertias (or gravity) differ: rigid-body "
+                    f"fingerprint {self.rigid_fingerprint()} here, {rigid} in {label}"
+                )
+            elif description.get("fingerprint") not in (None, self.fingerprint()):
+                what = (
+                    "the dynamics differ"
+                    if compared_elastic
+                    else "the kinematics, inertias, stiffness or rotor inertia differ (the "
+                    "description holds no elastic parameters to compare)"
+                )
+                lines.append(
+                    f"{what}: fingerprint {self.fingerprint()} here, "
+                    f"{description['fingerprint']} in {label}"
+                )
+        return lines
+
+    def _elastic_differences(self, description: dict, label: str) -> list[str]:
+        """Lines for each entry of K and B3 that differs from the description's."""
+        lines = []
+        stiffness = description.get("stiffness")
+        if stiffness is not None:
+            K = _matrix_or_none(stiffness, self.nv)
+            if K is None:
+                lines.append(
+                    f"stiffness: {label}'s has shape {np.shape(stiffness)}, "
+                    f"expected ({self.nv}, {self.nv})"
+                )
+            else:
+                for i in range(self.nv):
+                    for j in range(i, self.nv):  # K is symmetric: each coupling once
+                        if K[i, j] == self.K[i, j]:
+                            continue
+                        unit = _stiffness_unit(self.joint_types[i], self.joint_types[j])
+                        what = (
+                            f"joint {self.joint_names[i]!r} stiffness"
+                            if i == j
+                            else f"stiffness coupling K[{self.joint_names[i]!r}, "
+                            f"{self.joint_names[j]!r}]"
+                        )
+                        lines.append(f"{what}: {_pair(self.K[i, j], K[i, j], unit)} in {label}")
+        inertia = description.get("rotor_inertia")
+        if inertia is not None:
+            try:
+                B3 = np.asarray(inertia, dtype=float)
+            except (TypeError, ValueError):
+                B3 = None
+            if B3 is None or B3.shape != (self.nv,):
+                lines.append(
+                    f"rotor inertia: {label}'s has shape {np.shape(inertia)}, "
+                    f"expected ({self.nv},)"
+                )
+            else:
+                for i in range(self.nv):
+                    if B3[i] != self.rotor_inertia[i]:
+                        unit = "kg·m²" if self.joint_types[i] == "revolute" else "kg"
+                        lines.append(
+                            f"joint {self.joint_names[i]!r} rotor inertia: "
+                            f"{_pair(self.rotor_inertia[i], B3[i], unit)} in {label}"
+                        )
+        return lines
+
+    def table(self) -> str:
+        """A text table of the joints: type, limits, stiffness and rotor inertia, with units."""
         lines = [
             f"robot {self.name!r}: {self.nv} elastic joints, fingerprint {self.fingerprint()}",
+            f"source: {_source_text(self._source)}",
             f"{'joint':<24} {'type':<10} {'lower':>10} {'upper':>10} "
             f"{'stiffness':>12} {'rotor inertia':>14}",
         ]
@@ -316,7 +482,15 @@ class ElasticRobot:
             )
         off_diagonal = self.K - np.diag(np.diag(self.K))
         if np.any(off_diagonal):
-            lines.append("stiffness matrix K has off-diagonal coupling terms")
+            lines.append("stiffness matrix K has off-diagonal coupling terms:")
+            for i in range(self.nv):
+                for j in range(i + 1, self.nv):
+                    if off_diagonal[i, j]:
+                        unit = _stiffness_unit(self.joint_types[i], self.joint_types[j])
+                        lines.append(
+                            f"  K[{self.joint_names[i]}, {self.joint_names[j]}] = "
+                            f"{self.K[i, j]:.5g} {unit}"
+                        )
         return "\n".join(lines)
 
     def __repr__(self) -> str:
@@ -368,3 +542,66 @@ def _check_mass_matrix(model: pin.Model, data: pin.Data) -> None:
             f"(smallest eigenvalue {smallest:.3g}); check the masses, inertias and joint axes "
             f"(diagonal {np.diag(matrix)})"
         )
+
+
+_SOURCE_KEYS = {
+    "bundled": ("name",),
+    "example-robot-data": ("name",),
+    "urdf": ("path",),
+    "model": (),
+}
+
+
+def _check_source(source, urdf_path: Path | None) -> dict:
+    """The validated source dict, or the default one for ``urdf_path``."""
+    if source is None:
+        if urdf_path is None:
+            return {"kind": "model"}
+        return {"kind": "urdf", "path": str(Path(urdf_path).resolve())}
+    if not isinstance(source, dict):
+        raise ArgumentTypeError(f"source must be a dict, got {type(source).__name__}")
+    kind = source.get("kind")
+    if kind not in _SOURCE_KEYS:
+        raise ArgumentError(
+            f"source kind must be one of {list(_SOURCE_KEYS)}, got {kind!r} in {source!r}"
+        )
+    expected = {"kind", *_SOURCE_KEYS[kind]}
+    if set(source) != expected or not all(isinstance(source[key], str) for key in expected):
+        raise ArgumentError(
+            f"a {kind!r} source has the string keys {sorted(expected)}, got {source!r}"
+        )
+    if kind == "urdf":
+        return {"kind": "urdf", "path": str(Path(source["path"]).resolve())}
+    return dict(source)
+
+
+def _source_text(source: dict) -> str:
+    if source["kind"] == "urdf":
+        return f"URDF file {source['path']}"
+    if source["kind"] == "model":
+        return "a pinocchio.Model in memory"
+    return f"{source['kind']} model {source['name']!r}"
+
+
+def _stiffness_unit(row_type: str, column_type: str) -> str:
+    """Unit of K[i, j]: the generalised force of joint i per deflection of joint j."""
+    force = "N·m" if row_type == "revolute" else "N"
+    deflection = "rad" if column_type == "revolute" else "m"
+    return f"{force}/{deflection}"
+
+
+def _pair(here: float, there: float, unit: str) -> str:
+    """``'a unit here, b unit'`` with enough digits that two different values read differently."""
+    for digits in (6, 10, 17):
+        a, b = f"{here:.{digits}g}", f"{there:.{digits}g}"
+        if a != b:
+            break
+    return f"{a} {unit} here, {b} {unit}"
+
+
+def _matrix_or_none(value, n: int) -> np.ndarray | None:
+    try:
+        matrix = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return matrix if matrix.shape == (n, n) else None

@@ -308,6 +308,7 @@ def _build_result(robot, observer, loop, t, states, status, message) -> Simulati
         reference=reference,
         xi=xi,
         robot_name=robot.name,
+        robot=robot.describe(),
         robot_fingerprint=robot.fingerprint(),
         joint_names=robot.joint_names,
         settings={},
