@@ -1,9 +1,19 @@
 """Reading URDF files into Pinocchio models of the rigid links.
 
-Pinocchio's parser already folds ``fixed`` joints into their parent body. Two things are done
-here before it sees the file: ``continuous`` joints become revolute joints without limits (for
-Pinocchio a continuous joint has a 2-number configuration (cos, sin), which model (1) of the
-paper has no place for), and joints with more than one degree of freedom are refused.
+Pinocchio's parser already folds ``fixed`` joints into their parent body. Three things are done
+here before it sees the file:
+
+- ``continuous`` joints become revolute joints without limits (for Pinocchio a continuous joint
+  has a 2-number configuration (cos, sin), which model (1) of the paper has no place for);
+- a joint with a ``<mimic>`` element (the second finger of a gripper, driven with the first)
+  becomes a ``fixed`` joint, frozen where the rule q = multiplier * q_followed + offset puts it
+  when the joint it follows is at zero. It is not an independent elastic joint of model (1), and
+  Pinocchio's forward dynamics (ABA) do not support mimic joints; its link's mass then moves
+  with the parent link only. The names are kept in :attr:`LoadedURDF.mimic_joints`;
+- joints with more than one degree of freedom are refused.
+
+The file is checked by urdfdom, Pinocchio's parser, whose messages (captured here) name the
+joint or link at fault; flexobs adds the checks it needs on top, naming the element too.
 """
 
 from __future__ import annotations
@@ -17,6 +27,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError, URDFError
@@ -42,6 +53,8 @@ class LoadedURDF:
         The ``name`` attribute of the URDF's ``<robot>`` element.
     continuous_joints : tuple of str
         Names of the joints that were ``continuous`` in the file.
+    mimic_joints : tuple of str
+        Names of the joints with a ``<mimic>`` element, frozen as fixed joints.
     """
 
     model: pin.Model
@@ -49,6 +62,7 @@ class LoadedURDF:
     path: Path
     robot_name: str
     continuous_joints: tuple[str, ...]
+    mimic_joints: tuple[str, ...] = ()
 
 
 def load_urdf(path: str | Path) -> LoadedURDF:
@@ -70,7 +84,7 @@ def load_urdf(path: str | Path) -> LoadedURDF:
         If the file is missing, is not well-formed XML, is not a URDF, or Pinocchio rejects it.
     ModelError
         If a joint is ``floating``, ``planar`` or of another type that has more than one degree
-        of freedom.
+        of freedom, or a ``<mimic>`` element names no joint of the file.
     """
     path = Path(path)
     if not path.is_file():
@@ -100,6 +114,7 @@ def load_urdf(path: str | Path) -> LoadedURDF:
             "(a floating or planar base is not)"
         )
 
+    mimic = _freeze_mimic_joints(root, path)
     continuous = []
     for joint in root.findall("joint"):
         if joint.get("type") != "continuous":
@@ -139,7 +154,89 @@ def load_urdf(path: str | Path) -> LoadedURDF:
         path=path,
         robot_name=root.get("name", path.stem),
         continuous_joints=tuple(continuous),
+        mimic_joints=tuple(mimic),
     )
+
+
+def _freeze_mimic_joints(root: ET.Element, path: Path) -> list[str]:
+    """Turn every joint with a ``<mimic>`` element into a fixed joint; returns their names.
+
+    The frozen joint sits at q = offset (the joint it follows at zero): its origin becomes
+    origin * motion(axis, offset), a turn about the axis or a slide along it.
+    """
+    joints = {joint.get("name"): joint for joint in root.findall("joint")}
+    frozen = []
+    for name, joint in joints.items():
+        element = joint.find("mimic")
+        if element is None:
+            continue
+        followed = element.get("joint")
+        if followed not in joints or followed == name:
+            raise ModelError(
+                f"URDF file {str(path)!r}: joint {name!r} mimics joint {followed!r}, which is not "
+                f"another joint of the file (joints: {sorted(n for n in joints if n != name)})"
+            )
+        kind = joint.get("type")
+        if kind not in ("revolute", "continuous", "prismatic"):
+            raise ModelError(
+                f"URDF file {str(path)!r}: joint {name!r} of type {kind!r} has a <mimic> element; "
+                "only revolute, continuous and prismatic joints can mimic another"
+            )
+        offset = _number(element, "offset", 0.0, name, path)
+        if offset != 0.0:
+            origin = joint.find("origin")
+            if origin is None:
+                origin = ET.SubElement(joint, "origin")
+            axis_element = joint.find("axis")
+            axis_text = "1 0 0" if axis_element is None else axis_element.get("xyz", "1 0 0")
+            axis = _vector(axis_text, "axis xyz", name, path)
+            axis /= np.linalg.norm(axis)
+            placement = pin.SE3(
+                pin.rpy.rpyToMatrix(_vector(origin.get("rpy", "0 0 0"), "origin rpy", name, path)),
+                _vector(origin.get("xyz", "0 0 0"), "origin xyz", name, path),
+            )
+            if kind == "prismatic":
+                motion = pin.SE3(np.eye(3), offset * axis)
+            else:
+                motion = pin.SE3(pin.AngleAxis(offset, axis).matrix(), np.zeros(3))
+            placement = placement * motion
+            origin.set("xyz", " ".join(repr(float(x)) for x in placement.translation))
+            rpy = pin.rpy.matrixToRpy(placement.rotation)
+            origin.set("rpy", " ".join(repr(float(x)) for x in rpy))
+        joint.set("type", "fixed")
+        frozen.append(name)
+    return frozen
+
+
+def _number(element: ET.Element, attribute: str, default: float, joint: str, path: Path) -> float:
+    text = element.get(attribute)
+    try:
+        value = default if text is None else float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise URDFError(
+            f"URDF file {str(path)!r}: joint {joint!r} has <{element.tag} {attribute}={text!r}>, "
+            "expected a finite number"
+        )
+    return value
+
+
+def _vector(text: str, what: str, joint: str, path: Path) -> np.ndarray:
+    try:
+        values = np.array([float(x) for x in text.split()])
+    except ValueError:
+        values = np.array([])
+    if (
+        values.shape != (3,)
+        or not np.all(np.isfinite(values))
+        or (what == "axis xyz" and not np.any(values))
+    ):
+        raise URDFError(
+            f"URDF file {str(path)!r}: joint {joint!r} has {what}={text!r}, expected three "
+            "finite numbers" + (", not all zero" if what == "axis xyz" else "")
+        )
+    return values
 
 
 @contextlib.contextmanager
