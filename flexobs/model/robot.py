@@ -384,17 +384,21 @@ class ElasticRobot:
         if names is not None and list(names) != list(self.joint_names):
             if len(names) != self.nv:
                 return [
-                    f"number of joints: {self.nv} here {list(self.joint_names)}, "
+                    f"number of joints: {self.nv} for this robot {list(self.joint_names)}, "
                     f"{len(names)} in {label} {list(names)}"
                 ]
             for i, (here, there) in enumerate(zip(self.joint_names, names, strict=True)):
                 if here != there:
-                    lines.append(f"joint {i + 1}: named {here!r} here, {there!r} in {label}")
+                    lines.append(
+                        f"joint {i + 1}: named {here!r} for this robot, {there!r} in {label}"
+                    )
         types = description.get("joint_types")
         if types is not None and len(types) == self.nv:
             for i, (here, there) in enumerate(zip(self.joint_types, types, strict=True)):
                 if here != there:
-                    lines.append(f"joint {self.joint_names[i]!r}: {here} here, {there} in {label}")
+                    lines.append(
+                        f"joint {self.joint_names[i]!r}: {here} for this robot, {there} in {label}"
+                    )
         lines += self._elastic_differences(description, label)
         compared_elastic = "stiffness" in description and "rotor_inertia" in description
         if not lines:
@@ -402,7 +406,7 @@ class ElasticRobot:
             if rigid is not None and rigid != self.rigid_fingerprint():
                 lines.append(
                     "the links' kinematics or inertias (or gravity) differ: rigid-body "
-                    f"fingerprint {self.rigid_fingerprint()} here, {rigid} in {label}"
+                    f"fingerprint {self.rigid_fingerprint()} for this robot, {rigid} in {label}"
                 )
             elif description.get("fingerprint") not in (None, self.fingerprint()):
                 what = (
@@ -412,7 +416,7 @@ class ElasticRobot:
                     "description holds no elastic parameters to compare)"
                 )
                 lines.append(
-                    f"{what}: fingerprint {self.fingerprint()} here, "
+                    f"{what}: fingerprint {self.fingerprint()} for this robot, "
                     f"{description['fingerprint']} in {label}"
                 )
         return lines
@@ -449,8 +453,7 @@ class ElasticRobot:
                 B3 = None
             if B3 is None or B3.shape != (self.nv,):
                 lines.append(
-                    f"rotor inertia: {label}'s has shape {np.shape(inertia)}, "
-                    f"expected ({self.nv},)"
+                    f"rotor inertia: {label}'s has shape {np.shape(inertia)}, expected ({self.nv},)"
                 )
             else:
                 for i in range(self.nv):
@@ -591,12 +594,12 @@ def _stiffness_unit(row_type: str, column_type: str) -> str:
 
 
 def _pair(here: float, there: float, unit: str) -> str:
-    """``'a unit here, b unit'`` with enough digits that two different values read differently."""
+    """``'a unit for this robot, b unit'``, with digits enough to tell different values apart."""
     for digits in (6, 10, 17):
         a, b = f"{here:.{digits}g}", f"{there:.{digits}g}"
         if a != b:
             break
-    return f"{a} {unit} here, {b} {unit}"
+    return f"{a} {unit} for this robot, {b} {unit}"
 
 
 def _matrix_or_none(value, n: int) -> np.ndarray | None:
