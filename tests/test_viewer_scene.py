@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+import trimesh
 
 import flexobs
 from flexobs import models
@@ -26,6 +27,7 @@ from flexobs.errors import (
 )
 from flexobs.io.results import SimulationResult
 from flexobs.viewer import GHOST_COLOR, TRUE_COLOR, build_scene, replay
+from flexobs.viewer.meshes import DEFAULT_MAX_TRIANGLES, simplify_triangles
 
 TESTS_DIR = Path(__file__).resolve().parent
 if str(TESTS_DIR) not in sys.path:  # the shared helpers live beside this file
@@ -179,6 +181,76 @@ def test_ur5_meshes_are_drawn(ur5):
     assert len(collision) < len(page)
 
 
+def _mesh_triangles(page: str) -> dict[str, int]:
+    """Triangles of every indexed mesh of the true robot in a page, by node path."""
+    counts = {}
+    for path, obj in objects_by_path(page_commands(page)).items():
+        geometry = obj["geometries"][0]
+        if path.startswith("/meshcat/flexobs/robot/") and "index" in geometry.get("data", {}):
+            index = geometry["data"]["index"]
+            width = 2 if index["type"] == "Uint16Array" else 4
+            counts[path] = len(index["array"].data) // width // 3
+    return counts
+
+
+def test_visual_meshes_are_simplified_to_the_triangle_budget(panda):
+    """The Panda's visual meshes (closed surfaces of 7000 to 22000 triangles) are simplified
+    to the budget: the page shrinks, and every mesh is drawn with at most the budget."""
+    result = synthetic_result(panda, duration=0.5)
+    full = build_scene(result, panda, fps=10, max_triangles=None).static_html()
+    default = build_scene(result, panda, fps=10).static_html()
+    small = build_scene(result, panda, fps=10, max_triangles=500).static_html()
+    full_counts, default_counts = _mesh_triangles(full), _mesh_triangles(default)
+    small_counts = _mesh_triangles(small)
+    assert full_counts.keys() == default_counts.keys() == small_counts.keys()
+    # links 1-7, the hand and both fingers (the second frozen on the hand); link 0 is the base
+    assert len(full_counts) == 10
+    assert max(full_counts.values()) > 20000
+    assert max(default_counts.values()) <= DEFAULT_MAX_TRIANGLES
+    assert max(small_counts.values()) <= 500
+    # the two small finger meshes (624 triangles) are kept whole under the default budget
+    assert sorted(default_counts.values())[:1] == [624]
+    assert len(small.encode()) < len(default.encode()) < 0.5 * len(full.encode())
+
+
+def test_simplified_mesh_keeps_its_shape():
+    """A sphere of 20480 triangles cut to 1000 still lies on the sphere and spans it."""
+    sphere = trimesh.creation.icosphere(subdivisions=5, radius=0.1)
+    # every triangle with its own three vertices, as some mesh files store them
+    vertices = sphere.vertices[sphere.faces].reshape(-1, 3)
+    faces = np.arange(len(vertices)).reshape(-1, 3)
+    merged_vertices, merged_faces = simplify_triangles(vertices, faces, None)
+    assert len(merged_vertices) == len(sphere.vertices) and len(merged_faces) == len(faces)
+    simple_vertices, simple_faces = simplify_triangles(vertices, faces, 1000)
+    assert 500 < len(simple_faces) <= 1000
+    radii = np.linalg.norm(simple_vertices, axis=1)
+    # within 3 % of the radius: a 1000-triangle sphere's facets sag by about 1 %
+    assert np.allclose(radii, 0.1, rtol=0.03)
+    assert np.allclose(np.ptp(simple_vertices, axis=0), 0.2, rtol=0.03)
+    # the surface stays closed and outward: its volume is that of the sphere, within 3 %
+    simple = trimesh.Trimesh(simple_vertices, simple_faces)
+    assert simple.volume == pytest.approx(4 / 3 * np.pi * 0.1**3, rel=0.03)
+
+
+def test_replay_rebuilds_an_example_robot_from_the_result_file(ur5, tmp_path):
+    """No robot given: the UR5 and its elastic layer come from the result's description."""
+    saved = synthetic_result(ur5, duration=0.5).save(tmp_path / "ur5.npz")
+    scene = replay(saved, html=tmp_path / "ur5.html", quiet=True)
+    assert scene.robot_name == "ur5"
+    # the six moving links (the base is drawn once, under base/)
+    assert len(_mesh_triangles(scene.html_path.read_text())) == 6
+
+
+def test_result_for_another_stiffness_names_the_joint_and_values(ur5, tmp_path):
+    result = synthetic_result(ur5, duration=0.5)
+    stiffness = [1000.0, 1000.0, 1200.0, 1000.0, 1000.0, 1000.0]
+    stiffer = flexobs.models.example_robot("ur5", stiffness, 0.5)
+    expected = "joint 'elbow_joint' stiffness: 1200 N·m/rad for this robot, 1000 N·m/rad"
+    with pytest.raises(ResultFileError, match=re.escape(expected)):
+        replay(result, stiffer, html=tmp_path / "replay.html", quiet=True)
+    assert nothing_written(tmp_path)
+
+
 def test_puma_page_of_example2_is_small_and_self_contained(puma):
     page = build_scene(example2_case1(), puma).static_html()
     assert len(page.encode()) < MAX_SHARE_SIZE, f"{len(page.encode())} bytes"
@@ -220,6 +292,8 @@ def test_diverged_run_is_replayed_up_to_its_last_finite_sample(pendulum, pendulu
         ({"geometry": "both"}, "geometry must be"),
         ({"time": 99.0}, "outside the result's time span"),
         ({"max_frames": 10}, "more than max_frames=10"),
+        ({"max_triangles": 2}, "max_triangles must be an integer of at least 4 or None"),
+        ({"max_triangles": 1e3}, "max_triangles must be an integer"),
     ],
 )
 def test_bad_options_are_refused(pendulum, pendulum_result, options, message):

@@ -53,6 +53,7 @@ def synthetic_result(robot: flexobs.ElasticRobot, duration=3.0, rate=100.0, movi
         robot_name=robot.name,
         robot_fingerprint=robot.fingerprint(),
         joint_names=robot.joint_names,
+        robot=robot.describe(),
         settings={"synthetic": True},
     )
 

@@ -53,7 +53,8 @@ def replay(
     result : SimulationResult, str or pathlib.Path
         The result, or a result file written by :meth:`SimulationResult.save`.
     robot : ElasticRobot, optional
-        The robot simulated; by default the bundled model named by ``result.robot_name``.
+        The robot simulated; by default it is rebuilt from the result's description
+        (:func:`default_robot`).
     html : str or pathlib.Path, optional
         Write the self-contained page there.
     serve : bool, optional
@@ -101,19 +102,23 @@ def replay(
 
 
 def default_robot(result: SimulationResult) -> ElasticRobot:
-    """The bundled model a result names (``elastic_pendulum`` or ``puma560``).
+    """The robot a result was computed for, rebuilt from its description ``result.robot``.
+
+    The description names the robot's source (bundled model, example-robot-data robot or URDF
+    file) with its stiffness K and rotor inertias B3; see
+    :func:`flexobs.models.robot_from_description`.
 
     Raises
     ------
     ResultFileError
-        If the result names another robot.
+        If ``result`` is not a SimulationResult.
+    ModelError
+        If the robot cannot be rebuilt (built from a model in memory, a URDF file that is gone,
+        a name flexobs does not know); the message says what to pass instead.
     """
-    if result.robot_name in models.BUNDLED_MODELS:
-        return models.load(result.robot_name)
-    raise ResultFileError(
-        f"the result was computed for robot {result.robot_name!r}, which is not a bundled model "
-        f"({', '.join(models.BUNDLED_MODELS)}); pass the robot it was computed for"
-    )
+    if not isinstance(result, SimulationResult):
+        raise ResultFileError(f"expected a SimulationResult, got {type(result).__name__}")
+    return models.robot_from_description(result.robot)
 
 
 def build_scene(
@@ -330,10 +335,14 @@ def _check_result(result: SimulationResult, robot: ElasticRobot) -> None:
     if not isinstance(robot, ElasticRobot):
         raise ReplayError(f"robot must be an ElasticRobot, got {type(robot).__name__}")
     if result.robot_fingerprint != robot.fingerprint():
+        differences = robot.differences(result.robot, label="the result") or [
+            f"fingerprint {robot.fingerprint()} for this robot, {result.robot_fingerprint} in "
+            "the result"
+        ]
         raise ResultFileError(
-            f"the result was computed for robot {result.robot_name!r} (fingerprint "
-            f"{result.robot_fingerprint}), not for robot {robot.name!r} (fingerprint "
-            f"{robot.fingerprint()}); give the robot it was computed for"
+            f"the result was computed for robot {result.robot_name!r}, not for robot "
+            f"{robot.name!r}: {'; '.join(differences)}; give the robot it was computed for "
+            "(or none, to rebuild it from the result)"
         )
     shape = (4, robot.nv)
     if result.x.shape[1:] != shape or result.x_hat.shape[1:] != shape:
