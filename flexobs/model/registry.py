@@ -44,12 +44,14 @@ BUNDLED_MODELS = ("elastic_pendulum", "puma560")
 # relative to the package's robots/ folder. Left out because they do not load as model (1):
 # hector_description/robots/quadrotor_base.urdf and iris_description/robots/iris_simple.urdf
 # (no joint), icub_description/robots/icub.urdf, romeo_description/urdf/romeo.urdf and
-# romeo_laas_small.urdf (singular link mass matrix B1), ur_description/urdf/ur3.urdf (no link).
-# tests/test_registry.py checks this table against what the installed package holds.
+# romeo_laas_small.urdf (singular link mass matrix B1), ur_description/urdf/ur3.urdf (no link),
+# alex_description/urdf/alex_psyonic_hands.urdf (a joint mimics one the file does not have) and
+# talos_data/robots/talos_{reduced,reduced_box,reduced_corrected,left_arm}.urdf (a fixed joint
+# with a <mimic> element). tests/test_registry.py checks the table against what the installed
+# package holds and what loads.
 EXAMPLE_ROBOTS = {
     "a1": "a1_description/urdf/a1.urdf",
     "alex_nub_hands": "alex_description/urdf/alex_nub_hands.urdf",
-    "alex_psyonic_hands": "alex_description/urdf/alex_psyonic_hands.urdf",
     "alex_sake_hands": "alex_description/urdf/alex_sake_hands.urdf",
     "alexander_lower_body": "alexander_description/urdf/alexander_v1.lowerBodyOnly.urdf",
     "allegro_left_hand": "allegro_hand_description/urdf/allegro_left_hand.urdf",
@@ -92,12 +94,8 @@ EXAMPLE_ROBOTS = {
     "so101": "so_arm_description/urdf/so101.urdf",
     "solo8": "solo_description/robots/solo.urdf",
     "solo12": "solo_description/robots/solo12.urdf",
-    "talos": "talos_data/robots/talos_reduced.urdf",
-    "talos_box": "talos_data/robots/talos_reduced_box.urdf",
-    "talos_corrected": "talos_data/robots/talos_reduced_corrected.urdf",
     "talos_full": "talos_data/robots/talos_full_v2.urdf",
     "talos_full_box": "talos_data/robots/talos_full_v2_box.urdf",
-    "talos_left_arm": "talos_data/robots/talos_left_arm.urdf",
     "tiago": "tiago_description/robots/tiago.urdf",
     "tiago_dual": "tiago_description/robots/tiago_dual.urdf",
     "tiago_no_hand": "tiago_description/robots/tiago_no_hand.urdf",
