@@ -490,9 +490,9 @@ def bad_inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[list
             [str(pendulum_copy(no_parameters, None))],
             "no stiffness and no rotor_inertia given",
         ),
-        "negative stiffness": (
-            ["ur5", "--stiffness", "-1", "--rotor-inertia", "1"],
-            "stiffness must be positive and finite",
+        "stiffness for two joints of six": (
+            ["ur5", "--stiffness", "1", "2", "--rotor-inertia", "1"],
+            "stiffness has shape (2,), expected (6,): one value per joint ['shoulder_pan_joint'",
         ),
     }
 
@@ -507,7 +507,7 @@ def bad_inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[list
         "unknown joint in parameters",
         "joint missing from parameters",
         "no stiffness",
-        "negative stiffness",
+        "stiffness for two joints of six",
     ],
 )
 def test_cli_reports_bad_input_in_one_line(bad_inputs: dict, case: str) -> None:

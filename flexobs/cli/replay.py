@@ -1,10 +1,12 @@
 """The ``flexobs replay`` subcommand, and the replay options of the example commands.
 
-``flexobs replay RESULT_FILE`` serves the replay from meshcat's server on localhost, prints its
-URL and then blocks until Ctrl-C, which stops the server (exit code 0); no browser is opened.
-With ``--html FILE`` it writes one self-contained page instead and returns at once; ``--serve``
-with ``--html`` does both. ``flexobs example1 --replay`` / ``example2 --replay`` do the same
-after their runs, one server per run (``--html`` names one file per run when there are several).
+``flexobs replay RESULT_FILE`` rebuilds the robot from the result's description (``--robot``,
+``--stiffness``, ``--rotor-inertia`` and ``--elastic-params`` override it), serves the replay
+from meshcat's server on localhost, prints its URL and then blocks until Ctrl-C, which stops
+the server (exit code 0); no browser is opened. With ``--html FILE`` it writes one
+self-contained page instead and returns at once; ``--serve`` with ``--html`` does both.
+``flexobs example1 --replay`` / ``example2 --replay`` do the same after their runs, one server
+per run (``--html`` names one file per run when there are several).
 
 :mod:`flexobs.cli` adds these to the ``flexobs`` command.
 """
@@ -12,25 +14,19 @@ after their runs, one server per run (``--html`` names one file per run when the
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
-from ..errors import ResultFileError
 from ..io.results import SimulationResult
-from ..model import registry as models
-from ..viewer import build_scene, default_robot, terminate_as_interrupt, wait_for_servers
+from ..viewer import build_scene, terminate_as_interrupt, wait_for_servers
+from .options import (
+    add_robot_options,
+    check_output_file,
+    elastic_overrides,
+    positive_number,
+    robot_from_options,
+)
 
 __all__ = ["add_replay_parser", "add_replay_options", "run_replay", "replay_results"]
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
 
 
 def _add_output_options(parser) -> None:
@@ -41,19 +37,19 @@ def _add_output_options(parser) -> None:
     )
     parser.add_argument(
         "--speed",
-        type=_positive,
+        type=positive_number,
         default=1.0,
         help="playback speed: 1 is real time (default), 0.1 ten times slower",
     )
     parser.add_argument(
         "--fps",
-        type=_positive,
+        type=positive_number,
         default=30.0,
         help="animation frames per second of playback (default 30)",
     )
     parser.add_argument(
         "--error-gain",
-        type=_positive,
+        type=positive_number,
         default=1.0,
         help="draw the estimate with its errors magnified by this factor (default 1: the "
         "estimate itself); the legend states it",
@@ -95,18 +91,7 @@ def add_replay_parser(subparsers) -> argparse.ArgumentParser:
         "printed and the command waits until Ctrl-C. No browser is opened.",
     )
     parser.add_argument("result_file", metavar="RESULT_FILE", help="a result file (.npz)")
-    parser.add_argument(
-        "--robot",
-        metavar="NAME_OR_URDF",
-        help="the robot the result was computed for: a bundled model, an example-robot-data "
-        "robot or a URDF file (default: the robot named in the result)",
-    )
-    parser.add_argument(
-        "--stiffness", type=float, help="joint stiffness for every joint [N·m/rad], with --robot"
-    )
-    parser.add_argument(
-        "--rotor-inertia", type=float, help="rotor inertia for every joint [kg·m²], with --robot"
-    )
+    add_robot_options(parser, positional=False)
     _add_output_options(parser)
     parser.add_argument(
         "--serve",
@@ -119,16 +104,34 @@ def add_replay_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run_replay(args: argparse.Namespace) -> int:
-    """Handler of ``flexobs replay``."""
+    """Handler of ``flexobs replay``.
+
+    The robot is rebuilt from the result's description, unless ``--robot`` names it; the
+    elastic options given override the stored (or the robot's file's) values.
+    """
+    if args.html is not None:
+        check_output_file(args.html, "--html")
     result = SimulationResult.load(args.result_file)
-    name = args.robot or result.robot_name
-    if args.robot is None and name not in (*models.BUNDLED_MODELS, *models.EXAMPLE_ROBOTS):
-        raise ResultFileError(
-            f"result file {args.result_file!r} was computed for robot {name!r}, which flexobs "
-            "does not know by name; give its URDF with --robot"
-        )
-    robot = models.load(name, args.stiffness, args.rotor_inertia)
+    if args.robot is not None:
+        robot = robot_from_options(args, args.robot)
+    else:
+        robot = _robot_of_result(args, result)
     return replay_results(args, [result], [robot], serve=args.replay or args.html is None)
+
+
+def _robot_of_result(args: argparse.Namespace, result: SimulationResult):
+    """The robot a result describes, with the command line's elastic values instead."""
+    from ..model.elastic_params import read_elastic_parameters
+    from ..model.registry import robot_from_description
+
+    stiffness, rotor_inertia = elastic_overrides(args)
+    if args.elastic_params is not None:
+        parameters = read_elastic_parameters(args.elastic_params)
+        if stiffness is None and parameters.stiffness:
+            stiffness = parameters.stiffness
+        if rotor_inertia is None and parameters.rotor_inertia:
+            rotor_inertia = parameters.rotor_inertia
+    return robot_from_description(result.robot, stiffness=stiffness, rotor_inertia=rotor_inertia)
 
 
 def replay_results(args: argparse.Namespace, results, robots=None, *, serve=None) -> int:
@@ -141,7 +144,7 @@ def replay_results(args: argparse.Namespace, results, robots=None, *, serve=None
         :func:`add_replay_options`.
     results : sequence of SimulationResult
     robots : sequence of ElasticRobot, optional
-        Default: the bundled model each result names.
+        Default: each result's robot, rebuilt from its description.
     serve : bool, optional
         Default ``args.replay``. Serving blocks until Ctrl-C.
 
@@ -150,7 +153,9 @@ def replay_results(args: argparse.Namespace, results, robots=None, *, serve=None
     """
     results = list(results)
     if robots is None:
-        robots = [default_robot(result) for result in results]
+        from ..model.registry import robot_from_description
+
+        robots = [robot_from_description(result.robot) for result in results]
     if serve is None:
         serve = bool(getattr(args, "replay", False))
     html = getattr(args, "html", None)

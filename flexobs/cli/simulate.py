@@ -1,0 +1,264 @@
+"""``flexobs simulate ROBOT``: run the observer on one's own robot and save the result.
+
+The robot comes from the registry (a name or a URDF file) with its elastic parameters; the
+observer's gains are the paper's choice (25) or a gains file; the links follow a reference
+qd(t) under the tracking controller; the result file that is written holds the robot's
+description, so ``flexobs replay FILE`` opens it with no robot options.
+
+A gains file is TOML with any of the free gains of observer (10) at its top level; each matrix
+is a number (times the identity), a list (the diagonal) or a list of lists (the full matrix);
+what it leaves out takes the value of the paper's choice (25)::
+
+    # gains.toml
+    k1 = 100.0                       # [1/s]
+    k2 = 10.0                        # [1/s]
+    P1 = [1.0, 170.0, 50.0, 1.0, 1.0, 1.0]
+    P3 = 1.0
+    P4 = 1.0
+    H11 = 1.0                        # [1/s]
+    H31 = 0.0                        # [1/s]
+    H32 = [[2.0, 0.1], [0.1, 1.0]]   # [1/s] (for a robot of two joints)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ArgumentError, GainError
+from .options import (
+    add_robot_options,
+    check_output_file,
+    finite_number,
+    positive_number,
+    robot_from_options,
+)
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+__all__ = ["add_simulate_parser", "read_gains_file", "GAIN_KEYS"]
+
+#: The keys a gains file may hold: the free gains of observer (10).
+GAIN_KEYS = ("k1", "k2", "P1", "P3", "P4", "H11", "H31", "H32")
+#: Default amplitude of the sigmoid reference on revolute joints [rad].
+DEFAULT_AMPLITUDE = 0.5
+
+
+def read_gains_file(path: str | Path):
+    """The :class:`~flexobs.ObserverGains` of a gains file (module docstring).
+
+    Raises
+    ------
+    GainError
+        If the file is missing, not TOML, holds an unknown key, or gains that violate the
+        design conditions.
+    """
+    from ..estimators.gains import ObserverGains
+
+    path = Path(path)
+    try:
+        document = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise GainError(f"gains file {str(path)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise GainError(f"gains file {str(path)!r} is not a readable TOML file: {exc}") from exc
+    unknown = sorted(set(document) - set(GAIN_KEYS))
+    if unknown:
+        raise GainError(
+            f"gains file {str(path)!r} has unknown keys {unknown}; expected any of "
+            f"{', '.join(GAIN_KEYS)}"
+        )
+    paper = ObserverGains.paper()
+    values = {key: document.get(key, getattr(paper, key)) for key in GAIN_KEYS}
+    try:
+        return ObserverGains(**values)
+    except GainError as exc:
+        raise GainError(f"gains file {str(path)!r}: {exc}") from exc
+
+
+def add_simulate_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``simulate`` subcommand."""
+    parser = subparsers.add_parser(
+        "simulate",
+        help="run the observer on a robot of your choice and save the result file",
+        description="Simulate a robot with elastic joints following a reference under the "
+        "tracking controller, with observer (10) running alongside, and save the result "
+        "(.npz) with the robot's description, so that 'flexobs replay FILE' opens it without "
+        "robot options. The robot starts at rest at the link positions --q0, its motors where "
+        "the springs hold the links against gravity (q2 = q1 + K⁻¹ h(q1)).",
+    )
+    add_robot_options(parser, positional=True)
+    observer = parser.add_argument_group("observer")
+    observer.add_argument(
+        "--gains",
+        default="paper",
+        metavar="paper|FILE.toml",
+        help="the paper's choice (25): k1 = 100, k2 = 10, P1 = P3 = P4 = H11 = H32 = I, "
+        "H31 = 0 (default 'paper'); or a TOML file with any of k1, k2 [1/s], P1, P3, P4, "
+        "H11, H31, H32 (a number: times the identity; a list: the diagonal; a list of lists: "
+        "the matrix), the rest as in (25)",
+    )
+    reference = parser.add_argument_group("reference qd(t) and start")
+    reference.add_argument(
+        "--reference",
+        choices=("sigmoid", "constant"),
+        default="sigmoid",
+        help="sigmoid: qd = offset + amplitude·tanh(t/2), the paper's (default); constant: "
+        "qd = --set-point",
+    )
+    per_joint = "one value for every joint or one per joint in joint order"
+    reference.add_argument(
+        "--amplitude",
+        type=finite_number,
+        nargs="+",
+        metavar="A",
+        help=f"sigmoid amplitude, {per_joint} [rad or m] (default {DEFAULT_AMPLITUDE} rad on "
+        "revolute joints, 0 on prismatic ones)",
+    )
+    reference.add_argument(
+        "--offset",
+        type=finite_number,
+        nargs="+",
+        metavar="Q",
+        help=f"sigmoid value at t = 0, {per_joint} [rad or m] (default 0)",
+    )
+    reference.add_argument(
+        "--set-point",
+        type=finite_number,
+        nargs="+",
+        metavar="Q",
+        help=f"the constant reference, {per_joint} [rad or m]; needed with --reference constant",
+    )
+    reference.add_argument(
+        "--q0",
+        type=finite_number,
+        nargs="+",
+        metavar="Q",
+        help=f"link positions at t = 0, {per_joint} [rad or m] (default qd(0))",
+    )
+    reference.add_argument(
+        "--velocity-error",
+        type=finite_number,
+        nargs="+",
+        metavar="E",
+        help=f"start the observer with its link and motor velocity estimates off by E, "
+        f"{per_joint} [rad/s or m/s] (default: the estimate starts from the measurements, "
+        "at rest)",
+    )
+    run = parser.add_argument_group("run")
+    run.add_argument(
+        "--t-final", type=positive_number, default=5.0, help="simulated span [s] (default 5)"
+    )
+    run.add_argument(
+        "--sample-time",
+        type=positive_number,
+        default=0.01,
+        help="spacing of the stored samples [s] (default 0.01)",
+    )
+    run.add_argument(
+        "--feedback",
+        choices=("state", "estimate"),
+        default="state",
+        help="feed the tracking controller the true state (default) or the observer's estimate",
+    )
+    run.add_argument(
+        "--method",
+        help="a scipy.integrate.solve_ivp method (default: chosen from the robot and gains)",
+    )
+    run.add_argument(
+        "--out",
+        metavar="FILE.npz",
+        help="the result file to write (default: ROBOT's name or file stem, with .npz)",
+    )
+    parser.set_defaults(handler=run_simulate)
+    return parser
+
+
+def _out_path(args: argparse.Namespace) -> Path:
+    if args.out is not None:
+        out = Path(args.out)
+        return out if out.suffix == ".npz" else out.with_name(out.name + ".npz")
+    return Path(Path(args.robot).stem + ".npz")
+
+
+def _vector(values, robot, option: str, default: np.ndarray) -> np.ndarray:
+    """One value for every joint, or one per joint; ``default`` when not given."""
+    if values is None:
+        return default
+    if len(values) == 1:
+        return np.full(robot.nv, values[0])
+    if len(values) != robot.nv:
+        raise ArgumentError(
+            f"{option} has {len(values)} values; give one, or one per joint of robot "
+            f"{robot.name!r} ({robot.nv}: {', '.join(robot.joint_names)})"
+        )
+    return np.array(values, dtype=float)
+
+
+def _reference(args: argparse.Namespace, robot):
+    from ..model.reference import ConstantReference, SigmoidReference
+
+    zeros = np.zeros(robot.nv)
+    if args.reference == "constant":
+        for option, value in (("--amplitude", args.amplitude), ("--offset", args.offset)):
+            if value is not None:
+                raise ArgumentError(f"{option} belongs to --reference sigmoid, not constant")
+        if args.set_point is None:
+            raise ArgumentError("--reference constant needs --set-point [rad or m]")
+        return ConstantReference(_vector(args.set_point, robot, "--set-point", zeros))
+    if args.set_point is not None:
+        raise ArgumentError("--set-point belongs to --reference constant, not sigmoid")
+    revolute = np.array([kind == "revolute" for kind in robot.joint_types])
+    amplitude = _vector(args.amplitude, robot, "--amplitude", DEFAULT_AMPLITUDE * revolute)
+    offset = _vector(args.offset, robot, "--offset", zeros)
+    return SigmoidReference(amplitude, offset)
+
+
+def run_simulate(args: argparse.Namespace) -> int:
+    """Handler of ``flexobs simulate``."""
+    from ..estimators.gains import ObserverGains
+    from ..estimators.observer import Observer
+    from ..simulation.closed_loop import simulate
+    from ..simulation.controller import TrackingController
+
+    out = check_output_file(_out_path(args), "--out")
+    gains = ObserverGains.paper() if args.gains == "paper" else read_gains_file(args.gains)
+    robot = robot_from_options(args, args.robot)
+    reference = _reference(args, robot)
+    q0 = _vector(args.q0, robot, "--q0", reference.evaluate(0.0)[0].copy())
+    observer = Observer(robot, gains, reference)
+    controller = TrackingController(robot, reference)
+    n = robot.nv
+    x0 = np.zeros(4 * n)
+    x0[:n] = q0
+    x0[2 * n : 3 * n] = q0 + np.linalg.solve(robot.K, robot.h(q0))  # K (q1 - q2) + h = 0
+    options = {"feedback": args.feedback, "sample_time": args.sample_time}
+    if args.velocity_error is not None:
+        error = _vector(args.velocity_error, robot, "--velocity-error", np.zeros(n))
+        x_hat0 = x0.copy()  # absolute (q̂1, q̂1', q̂2, q̂2'): exact positions, wrong velocities
+        x_hat0[n : 2 * n] += error
+        x_hat0[3 * n :] += error
+        options["x_hat0"] = x_hat0
+    if args.method is not None:
+        options["method"] = args.method
+    settings = {
+        "command": "simulate",
+        "gains_source": args.gains,
+        "reference_kind": args.reference,
+    }
+    result = simulate(robot, observer, controller, args.t_final, x0, settings=settings, **options)
+    written = result.save(out)
+    norm = result.error_norm
+    print(
+        f"wrote {written}: robot {robot.name!r} ({n} joints), {result.t.size} samples over "
+        f"{result.t[-1]:g} s; observer error |x̃| {norm[0]:.3g} at t = 0, {norm[-1]:.3g} at "
+        f"t = {result.t[-1]:g} s",
+        flush=True,
+    )
+    return 0
