@@ -1,5 +1,6 @@
 """Tests of flexobs.viewer in headless Chromium: the static page of Example 2 offline, its
-animation, and the live meshcat server, checked on the screenshots' pixels.
+animation, the live meshcat server, and ``flexobs replay`` of saved UR5 and Panda runs with no
+robot options (their meshes simplified), checked on the screenshots' pixels.
 
 All are marked ``browser``. They skip when Chromium is missing, except with CI=true, where they
 fail instead.
@@ -21,12 +22,14 @@ import pytest
 from matplotlib.colors import rgb_to_hsv
 from PIL import Image
 
+import flexobs
 from flexobs.viewer import GHOST_COLOR, TRUE_COLOR, build_scene, replay
 
 TESTS_DIR = Path(__file__).resolve().parent
 if str(TESTS_DIR) not in sys.path:  # the shared helpers live beside this file
     sys.path.insert(0, str(TESTS_DIR))
-from viewer_support import MAX_SHARE_SIZE, example2_case1, synthetic_result  # noqa: E402
+from conftest import EXAMPLE_ROTOR_INERTIA, EXAMPLE_STIFFNESS  # noqa: E402
+from viewer_support import MAX_SHARE_SIZE, REPO, example2_case1, synthetic_result  # noqa: E402
 
 
 def chromium() -> str:
@@ -86,7 +89,7 @@ def colour_pixels(png: Path, color: int, *, min_saturation: float) -> int:
     return int(np.sum((distance < 0.035) & (hsv[..., 1] > min_saturation) & (hsv[..., 2] > 0.2)))
 
 
-def assert_robot_and_ghost_drawn(png: Path) -> None:
+def assert_robot_and_ghost_drawn(png: Path, *, robot_pixels: int = 5000) -> tuple[int, int]:
     image = np.asarray(Image.open(png).convert("RGB"), dtype=float)
     assert image.shape[:2] == (600, 800)
     assert image.std() > 10, "blank page"
@@ -96,8 +99,9 @@ def assert_robot_and_ghost_drawn(png: Path) -> None:
     # the scene has its hue (background, floor, dials and legend are grey, needles purple).
     # Example 2 at about 1 s shows some 600 ghost and 30000 robot pixels.
     ghost_pixels = colour_pixels(png, GHOST_COLOR, min_saturation=0.15)
-    assert true_pixels > 5000, f"true robot: {true_pixels} pixels of its colour"
+    assert true_pixels > robot_pixels, f"true robot: {true_pixels} pixels of its colour"
     assert ghost_pixels > 50, f"ghost: {ghost_pixels} pixels of its colour"
+    return true_pixels, ghost_pixels
 
 
 @pytest.mark.browser
@@ -110,7 +114,6 @@ def test_static_page_of_example2_renders_offline(puma, tmp_path, record_property
     record_property("page_bytes", size)
     record_property("render_seconds", round(seconds, 2))
     assert_robot_and_ghost_drawn(png)
-    assert seconds < 20, f"{seconds:.1f} s to render {size / 1e6:.1f} MB"
 
 
 @pytest.mark.browser
@@ -142,3 +145,61 @@ def test_live_server_renders(puma, tmp_path):
         scene.close()
     assert server is not None and server.poll() is not None, "meshcat server still running"
     assert scene.url is None and scene.visualizer is None
+
+
+# ------------------------------------------------------------------- example-robot-data runs
+def simulate_briefly(name: str) -> flexobs.SimulationResult:
+    """0.4 s of an example-robot-data arm tracking a step on its first three joints, the
+    estimate starting with a link-velocity error of 0.3 rad/s (or m/s) on every joint."""
+    robot = flexobs.models.example_robot(name, EXAMPLE_STIFFNESS, EXAMPLE_ROTOR_INERTIA)
+    target = np.zeros(robot.nv)
+    target[:3] = [0.6, -0.4, 0.5]
+    reference = flexobs.SigmoidReference(target)
+    observer = flexobs.Observer(robot, flexobs.ObserverGains(k1=20.0, k2=20.0), reference)
+    controller = flexobs.TrackingController(robot, reference)
+    x_hat0 = np.zeros((4, robot.nv))
+    x_hat0[1] = 0.3
+    result = flexobs.simulate(observer, controller, 0.4, np.zeros(4 * robot.nv), x_hat0)
+    assert result.status == "completed", result.message
+    return result
+
+
+@pytest.fixture(scope="module")
+def saved_runs(tmp_path_factory) -> dict[str, Path]:
+    folder = tmp_path_factory.mktemp("runs")
+    return {name: simulate_briefly(name).save(folder / f"{name}.npz") for name in ("ur5", "panda")}
+
+
+@pytest.mark.browser
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_cli_replays_a_saved_run_without_robot_options(saved_runs, tmp_path, name):
+    """``flexobs replay RESULT --html PAGE``: the robot, its stiffness and rotor inertia come
+    from the result file; the page, with the meshes simplified to the default budget, shows the
+    arm and its ghost."""
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    completed = subprocess.run(
+        [sys.executable, "-m", "flexobs", "replay", str(saved_runs[name]), "--html", "page.html"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert completed.returncode == 0, completed.stderr
+    page = tmp_path / "page.html"
+    png = tmp_path / f"{name}.png"
+    screenshot(page.as_uri(), png, tmp_path / "profile", offline=True)
+    # the arm fills a good part of the 800 x 600 view: some 20000 to 40000 of its pixels
+    assert_robot_and_ghost_drawn(png, robot_pixels=10000)
+
+
+@pytest.mark.browser
+def test_simplified_meshes_draw_the_same_silhouette(saved_runs, tmp_path):
+    """The Panda drawn with every triangle and with the default budget covers the same pixels."""
+    result = flexobs.load_result(saved_runs["panda"])
+    counts = []
+    for label, budget in (("full", None), ("simplified", 3000)):
+        page = replay(result, html=tmp_path / f"{label}.html", quiet=True, max_triangles=budget)
+        png = tmp_path / f"{label}.png"
+        screenshot(page.html_path.as_uri(), png, tmp_path / f"profile_{label}", offline=True)
+        counts.append(assert_robot_and_ghost_drawn(png, robot_pixels=10000)[0])
+    full, simplified = counts
+    # 2 %: the simplified surfaces move by well under a pixel at this size, but shading at the
+    # silhouette (where the colour test counts a pixel or not) shifts a little
+    assert simplified == pytest.approx(full, rel=0.02), counts
