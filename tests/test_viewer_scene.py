@@ -20,6 +20,7 @@ import flexobs
 from flexobs import models
 from flexobs.errors import (
     MeshNotFoundError,
+    ModelError,
     ReplayError,
     ReplayOutputError,
     ResultFileError,
@@ -271,6 +272,15 @@ def test_robot_without_geometry_falls_back_to_simple_shapes():
         if path.startswith("/meshcat/flexobs/ghost/") and "/shape_" in path
     }
     assert kinds == {"SphereGeometry", "CylinderGeometry"}
+
+
+def test_robot_of_a_model_in_memory_must_be_given():
+    """build_scene without a robot rebuilds it from the result; a model in memory cannot be."""
+    robot = flexobs.ElasticRobot(pin.buildSampleModelManipulator(), 100.0, 0.01, name="sample")
+    result = synthetic_result(robot, duration=0.5)
+    with pytest.raises(ModelError, match=r"'sample' was built from a pinocchio\.Model in memory"):
+        build_scene(result)
+    assert build_scene(result, robot).robot_name == "sample"
 
 
 def test_diverged_run_is_replayed_up_to_its_last_finite_sample(pendulum, pendulum_result):

@@ -77,6 +77,8 @@ def replay(
         If the result file is missing or corrupt, or the result belongs to another robot.
     MeshNotFoundError, URDFError
         If the robot's geometry cannot be loaded.
+    ModelError
+        If no robot is given and the result's robot cannot be rebuilt (:func:`default_robot`).
     ReplayError
         If an option is out of range.
     ReplayOutputError
@@ -86,8 +88,6 @@ def replay(
     """
     if not isinstance(result, SimulationResult):
         result = SimulationResult.load(result)
-    if robot is None:
-        robot = default_robot(result)
     scene = build_scene(result, robot, **options)
     if html is not None:
         path = scene.write_html(html)
@@ -123,7 +123,7 @@ def default_robot(result: SimulationResult) -> ElasticRobot:
 
 def build_scene(
     result: SimulationResult,
-    robot: ElasticRobot,
+    robot: ElasticRobot | None = None,
     *,
     speed: float = 1.0,
     fps: float = 30.0,
@@ -149,8 +149,9 @@ def build_scene(
     ----------
     result : SimulationResult
         The simulation, on ``robot``.
-    robot : ElasticRobot
-        The robot simulated; its ``fingerprint()`` must be the result's.
+    robot : ElasticRobot, optional
+        The robot simulated; its ``fingerprint()`` must be the result's. By default it is
+        rebuilt from the result's description (:func:`default_robot`).
     speed : float
         Playback speed: 1 plays in real time, 0.1 ten times slower.
     fps : float
@@ -193,6 +194,8 @@ def build_scene(
     ------
     ResultFileError
         If the result was computed for another robot or holds no finite samples.
+    ModelError
+        If no robot is given and the result's robot cannot be rebuilt (:func:`default_robot`).
     MeshNotFoundError, URDFError
         If the robot's geometry cannot be loaded.
     ReplayError
@@ -203,6 +206,8 @@ def build_scene(
         velocity_scale=velocity_scale, deflection_gain=deflection_gain, error_gain=error_gain,
         colors=(true_color, ghost_color), max_triangles=max_triangles,
     )  # fmt: skip
+    if robot is None:
+        robot = default_robot(result)
     _check_result(result, robot)
     samples = _finite_samples(result)
     start, end = float(result.t[0]), float(result.t[samples - 1])
