@@ -90,7 +90,7 @@ def add_example_parsers(subparsers) -> None:
         "draw Figs. 2 and 3 and print a summary.",
     )
     example2.add_argument(
-        "--case", type=int, nargs="+", choices=(1, 2, 3), default=[1, 2, 3],
+        "--case", type=positive_integer, nargs="+", choices=(1, 2, 3), default=[1, 2, 3],
         help="gain cases (1 2 3)",
     )  # fmt: skip
     _add_run_options(example2, "out/example2")

@@ -412,8 +412,8 @@ class ElasticRobot:
                 what = (
                     "the dynamics differ"
                     if compared_elastic
-                    else "the kinematics, inertias, stiffness or rotor inertia differ (the "
-                    "description holds no elastic parameters to compare)"
+                    else "the kinematics, inertias, stiffness or rotor inertia differ "
+                    f"({label} holds no elastic parameters to compare)"
                 )
                 lines.append(
                     f"{what}: fingerprint {self.fingerprint()} for this robot, "
