@@ -214,6 +214,15 @@ def test_visual_meshes_are_simplified_to_the_triangle_budget(panda):
     assert len(small.encode()) < len(default.encode()) < 0.5 * len(full.encode())
 
 
+def test_ur5_meshes_with_seams_are_simplified_to_the_budget(ur5):
+    """The UR5's visual meshes have seams of nearly coincident vertices, where quadric collapse
+    alone stops at 4000 to 8700 triangles; welded, they reach the default budget."""
+    result = synthetic_result(ur5, duration=0.5)
+    counts = _mesh_triangles(build_scene(result, ur5, fps=10).static_html())
+    assert len(counts) == 6
+    assert max(counts.values()) <= DEFAULT_MAX_TRIANGLES, counts
+
+
 def test_simplified_mesh_keeps_its_shape():
     """A sphere of 20480 triangles cut to 1000 still lies on the sphere and spans it."""
     sphere = trimesh.creation.icosphere(subdivisions=5, radius=0.1)

@@ -8,6 +8,7 @@ fast-simplification through trimesh), which keeps a mesh robot's replay page sma
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 from pathlib import Path
 
@@ -122,14 +123,25 @@ def simplify_triangles(
     Returns
     -------
     tuple of numpy.ndarray
-        The vertices (V', 3) and triangles (T', 3), T' <= max_triangles when a budget is given.
+        The vertices (V', 3) and triangles (T', 3); T' <= max_triangles when a budget is
+        given, unless the mesh cannot be collapsed that far (then as few as it allows).
     """
     import trimesh
 
     # process=True merges the vertices that mesh loaders duplicate per face
     mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=True)
-    if max_triangles is not None and len(mesh.faces) > max_triangles:
-        mesh = mesh.simplify_quadric_decimation(face_count=int(max_triangles))
-        if len(mesh.faces) > max_triangles:  # the collapse stops a little short at times
-            mesh = mesh.simplify_quadric_decimation(face_count=int(0.9 * max_triangles))
-    return np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    if max_triangles is None or len(mesh.faces) <= max_triangles:
+        return np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    simplified = mesh.simplify_quadric_decimation(face_count=int(max_triangles))
+    if len(simplified.faces) > max_triangles:
+        # The collapse stalls at seams where vertices nearly, but not exactly, coincide (the
+        # UR5's meshes stop at 2 to 3 times the budget): weld the vertices closer than about
+        # 1/500 of the mesh's size, far below a pixel of the page, and collapse again.
+        welded = mesh.copy()
+        digits = math.ceil(-math.log10(max(2e-3 * float(np.linalg.norm(mesh.extents)), 1e-12)))
+        welded.merge_vertices(digits_vertex=digits)
+        welded.update_faces(welded.nondegenerate_faces())
+        again = welded.simplify_quadric_decimation(face_count=int(max_triangles))
+        if len(again.faces) < len(simplified.faces):
+            simplified = again
+    return np.asarray(simplified.vertices), np.asarray(simplified.faces)
