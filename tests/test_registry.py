@@ -317,3 +317,10 @@ def test_differences_from_an_old_description_fall_back_on_the_fingerprint(ur5):
 def test_differences_refuses_what_is_not_a_description(ur5):
     with pytest.raises(flexobs.ArgumentTypeError, match="description must be a dict made by "):
         ur5.differences("ur5")
+
+
+def test_a_bundled_model_rebuilds_with_its_stored_values_not_its_file():
+    stiffer = flexobs.models.load("puma560", stiffness=np.arange(1.0, 7.0) * 1e4)
+    rebuilt = robot_from_description(stiffer.describe())
+    np.testing.assert_array_equal(rebuilt.K, np.diag(np.arange(1.0, 7.0) * 1e4))
+    assert rebuilt.fingerprint() == stiffer.fingerprint() != flexobs.models.puma560().fingerprint()
