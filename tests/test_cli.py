@@ -355,6 +355,7 @@ def test_simulate_with_a_gains_file_and_per_joint_values(capsys, tmp_path):
         (["--amplitude", "1", "2", "3"], "--amplitude has 3 values; give one, or one per joint "
          "of robot 'double_pendulum' (2: "),
         (["--gains", "nowhere.toml"], "gains file 'nowhere.toml' does not exist"),
+        (["--method", "RK99"], "got 'RK99'"),
     ],
 )  # fmt: skip
 def test_simulate_refuses_inconsistent_options(capsys, tmp_path, monkeypatch, extra, message):

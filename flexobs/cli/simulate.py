@@ -169,7 +169,8 @@ def add_simulate_parser(subparsers) -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--method",
-        help="a scipy.integrate.solve_ivp method (default: chosen from the robot and gains)",
+        help="'auto' (default: chosen from the robot and gains) or a scipy.integrate.solve_ivp "
+        "method: RK23, RK45, DOP853, Radau, BDF, LSODA",
     )
     run.add_argument(
         "--out",

@@ -212,7 +212,8 @@ def example_robot(name: str, stiffness, rotor_inertia) -> ElasticRobot:
         raise ParameterError(
             f"example-robot-data robot {name!r} comes without elastic parameters: give "
             f"{' and '.join(missing)} (stiffness [N·m/rad] or [N/m], rotor inertia [kg·m²] or "
-            "[kg], per joint type), or an elastic-parameters file"
+            "[kg], per joint type), or an elastic-parameters file (command line: "
+            "--stiffness, --rotor-inertia, --elastic-params)"
         )
     return ElasticRobot.from_urdf(
         example_robot_urdf(name),

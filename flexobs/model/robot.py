@@ -71,6 +71,8 @@ class ElasticRobot:
         Diagonal of B3, shape (n,).
     joint_types : tuple of str
         ``"revolute"`` or ``"prismatic"`` per joint.
+    source : dict
+        How to rebuild the robot (:attr:`source`); :meth:`describe` records it.
     """
 
     def __init__(
