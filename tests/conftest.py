@@ -1,12 +1,18 @@
-"""Shared fixtures: the four robots, built once per session, and the test settings.
+"""Shared fixtures: the four robots and two with coupled elasticity, built once per session,
+and the test settings.
 
 Hypothesis runs with the ``flexobs`` profile: derandomized (the same examples on every run and
 every machine, so a failure reproduces), no deadline (the first call into Pinocchio is slow) and
-50 examples per property. Tests marked ``slow`` run only with ``--runslow``.
+50 examples per property.
+
+Every test runs on every invocation: the whole suite takes about two minutes and its longest
+test about 20 s, so nothing is set aside as slow. Tests marked ``browser`` need headless
+Chromium; they skip, saying so, when it is missing, except under CI=true, where they fail.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
@@ -28,21 +34,6 @@ EXAMPLE_STIFFNESS = 1000.0
 EXAMPLE_ROTOR_INERTIA = 0.5
 
 ALL_ROBOT_NAMES = ("pendulum", "puma", "ur5", "panda")
-
-
-def pytest_addoption(parser: pytest.Parser) -> None:
-    parser.addoption(
-        "--runslow", action="store_true", default=False, help="also run tests marked slow"
-    )
-
-
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    if config.getoption("--runslow"):
-        return
-    skip_slow = pytest.mark.skip(reason="slow; run with --runslow")
-    for item in items:
-        if "slow" in item.keywords:
-            item.add_marker(skip_slow)
 
 
 @pytest.fixture(scope="session")
@@ -76,4 +67,49 @@ def panda() -> flexobs.ElasticRobot:
 @pytest.fixture(scope="session", params=ALL_ROBOT_NAMES)
 def robot(request: pytest.FixtureRequest) -> flexobs.ElasticRobot:
     """Each of the four robots in turn."""
+    return request.getfixturevalue(request.param)
+
+
+def coupled_stiffness(diagonal: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A full symmetric positive definite K with the given diagonal [N·m/rad].
+
+    K = D C D with D = diag(sqrt(diagonal)) and C a random correlation matrix (unit diagonal,
+    eigenvalues of the matrix it is normalised from in [0.3, 1.7]), so that every pair of joints
+    is coupled by a fraction of order 0.3 of their geometric-mean stiffness.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, n)
+        Exactly symmetric.
+    """
+    n = diagonal.size
+    basis, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    correlation = basis @ np.diag(rng.uniform(0.3, 1.7, n)) @ basis.T
+    scale = 1.0 / np.sqrt(np.diag(correlation))
+    correlation = scale[:, None] * correlation * scale[None, :]
+    root = np.sqrt(diagonal)
+    K = root[:, None] * correlation * root[None, :]
+    return 0.5 * (K + K.T)
+
+
+@pytest.fixture(scope="session")
+def coupled_puma(puma: flexobs.ElasticRobot) -> flexobs.ElasticRobot:
+    """The PUMA 560's links with a full K around its own diagonal and its own B3 (which varies
+    from 0.18 to 4.75 kg·m² along the arm), so that B3⁻¹K ≠ K B3⁻¹."""
+    K = coupled_stiffness(np.diag(puma.K).copy(), np.random.default_rng(560))
+    return flexobs.ElasticRobot(puma.model, K, puma.rotor_inertia, name="puma560-coupled")
+
+
+@pytest.fixture(scope="session")
+def coupled_ur5(ur5: flexobs.ElasticRobot) -> flexobs.ElasticRobot:
+    """The UR5's links with a full K (diagonal 500-3000 N·m/rad) and a rotor inertia per joint
+    (0.1-1 kg·m²)."""
+    rng = np.random.default_rng(5)
+    K = coupled_stiffness(rng.uniform(500.0, 3000.0, ur5.nv), rng)
+    return flexobs.ElasticRobot(ur5.model, K, rng.uniform(0.1, 1.0, ur5.nv), name="ur5-coupled")
+
+
+@pytest.fixture(scope="session", params=("coupled_puma", "coupled_ur5"))
+def coupled_robot(request: pytest.FixtureRequest) -> flexobs.ElasticRobot:
+    """Each robot with coupled elasticity in turn."""
     return request.getfixturevalue(request.param)
