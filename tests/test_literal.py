@@ -4,8 +4,9 @@ The two compute ξ' of (10) by different routes: the observer with one affine pr
 call, the literal form with B1 (CRBA), C1, h and a Cholesky solve of (10.2). They must agree to
 rounding on random inputs, on the PUMA 560 with the diagonal gains of Example 2 and on the UR5
 with full, non-symmetric, non-commuting gain matrices (which expose a transposed or swapped
-block that diagonal gains would hide). Both take the matrices of (17) from ObserverGains, so
-(17) itself is not checked here.
+block that diagonal gains would hide). Both take H11, H12, H21, H22, H31 and H32 from
+ObserverGains.matrices, so those are not checked here; the gains H̃41 and H̃42 of (10.4) the
+literal form computes itself from the free gains (with the H42 of (17)).
 
 Tolerance: relative 1e-10 per block of ξ' in the 2-norm. Both sides evaluate the same expression
 in floating point. The blocks (10.1), (10.3), (10.4) differ only by the order of the sums and
@@ -140,7 +141,7 @@ def test_repeated_calls_reuse_buffers_and_agree(puma_pair):
 
 
 def test_literal_rejects_wrong_types(puma):
-    with pytest.raises(flexobs.ShapeError, match="robot must be an ElasticRobot"):
+    with pytest.raises(flexobs.ArgumentTypeError, match="robot must be an ElasticRobot"):
         LiteralObserver("puma", ObserverGains.paper(), SigmoidReference(np.ones(6)))
     with pytest.raises(flexobs.ShapeError, match="reference has 5 coordinates"):
         LiteralObserver(puma, ObserverGains.paper(), SigmoidReference(np.ones(5)))

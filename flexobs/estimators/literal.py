@@ -6,10 +6,16 @@ gets (10.2) from one ABA call. :class:`LiteralObserver` computes the same ξ' th
     B1(y1) ξ2' = -C1(y1, v̂) v̂ - K (y1 - ξ3) - h(y1) - B1(y1) qd'' + H̃21 e1 + H̃22 e3    (10.2)
 
 with B1 from CRBA, C1 from ``computeCoriolisMatrix``, h from ``computeGeneralizedGravity`` and a
-Cholesky solve, and (10.1), (10.3), (10.4) term by term from the :class:`ObserverMatrices`.
-It shares no code path with :class:`~flexobs.Observer` beyond the gain matrices (17), so
-agreement of the two checks the affine assembly, the ABA shortcut and the H̃ relations of
-the reading notes.
+Cholesky solve, and (10.1), (10.3), (10.4) term by term.
+
+What it shares with :class:`~flexobs.Observer`: the argument checks and the reference object
+(``observer_parts``), and the matrices H11, H12, H21, H22, H31, H32 of
+:class:`ObserverMatrices` (conditions (17) for H12, H21, H22). The gains of (10.4) it forms
+itself from the free gains and the robot, without :class:`ObserverMatrices`: (17) gives
+H41 = 0 and H42 = P4⁻¹ P3 - B3⁻¹ K, hence H̃41 = H41 + k2 H31 = k2 H31 and
+H̃42 = H42 + k2 H32, with P4⁻¹ P3 by a Cholesky solve. H̃21 e1 + H̃22 e3 is applied as written
+below. So agreement of the two checks the affine assembly, the ABA shortcut, the H̃ relations
+of the reading notes and the H42 of (17); it does not check H12 (see the tests of (17)).
 
 It is written with the same care as the real observer, so that a benchmark compares
 formulations and not sloppiness: every buffer is preallocated, the model is never rebuilt, it
@@ -27,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import lapack
+from scipy.linalg import cho_factor, cho_solve, lapack
 
 from ..errors import ModelError
 from ..model.robot import ElasticRobot
@@ -47,7 +53,7 @@ class LiteralObserver:
     robot : ElasticRobot
         The robot whose link and motor velocities are estimated.
     gains : ObserverGains
-        The free design choices; the rest follows from (17).
+        The free design choices; the rest follows from (17) (H̃41 and H̃42 formed here).
     reference : Reference or callable
         The link reference qd(t) with qd', qd''; a callable returns them as shape (3, n).
 
@@ -64,14 +70,17 @@ class LiteralObserver:
         self.robot = robot
         self.gains = gains
         self.n = n = robot.nv
-        m = self.matrices
         self._model = robot.model
         self._data = robot.model.createData()  # its own, never shared
         self._K = np.ascontiguousarray(robot.K)
         self._B3_inv = 1.0 / np.diag(robot.B3)  # B3 is diagonal (ElasticRobot)
-        self._B3_inv_K = self._B3_inv[:, None] * robot.K
-        self._H41t = m.H41t  # properties: computed once here, not per call
-        self._H42t = m.H42t
+        self._B3_inv_K = self._B3_inv[:, None] * robot.K  # B3⁻¹ K, B3 diagonal
+        # (10.4)'s gains from the free ones, not from ObserverMatrices (see the module notes)
+        P3, P4, H31, H32 = (gains.matrix(name, n) for name in ("P3", "P4", "H31", "H32"))
+        k2 = float(gains.k2)
+        H42 = cho_solve(cho_factor(P4), P3) - self._B3_inv_K  # (17): P4⁻¹ P3 - B3⁻¹ K
+        self._H41t = k2 * H31  # H̃41 = H41 + k2 H31 with H41 = 0 (17)
+        self._H42t = H42 + k2 * H32  # H̃42 = H42 + k2 H32
         self._e1 = np.zeros(n)
         self._e3 = np.zeros(n)
         self._spring = np.zeros(n)  # y1 - ξ3
