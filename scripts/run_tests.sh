@@ -5,7 +5,9 @@
 #
 # Outside a virtual environment it makes one in .venv. The browser tests need Chromium: on a
 # Debian or Ubuntu machine the script installs the `chromium` package when it is missing
-# (as root, or through sudo). With CI=true the slow studies run too.
+# (as root, or through sudo). Every test always runs (there is no separate slow set); the
+# browser tests skip with a reason when Chromium is missing, except with CI=true, where they
+# fail.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -24,8 +26,4 @@ if ! command -v chromium >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1; 
   DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq chromium >/dev/null
 fi
 
-extra=()
-if [ "${CI:-}" = "true" ]; then
-  extra+=(--runslow)
-fi
-python -m pytest "${extra[@]}" "$@"
+python -m pytest "$@"
