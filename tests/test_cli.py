@@ -435,3 +435,17 @@ def test_an_old_result_replays_with_the_values_given(capsys, tmp_path, pendulum)
     assert main(["replay", str(old), "--stiffness", "101", "--html", str(tmp_path / "b.html")]) == 2
     line = one_line_error(capsys, "replay")
     assert "the result holds no elastic parameters to compare" in line
+
+
+def test_a_failed_simulation_keeps_what_was_computed(capsys, tmp_path, monkeypatch, pendulum):
+    partial = _pendulum_result(pendulum)
+
+    def diverge(*args, **kwargs):
+        raise flexobs.SimulationError("simulation of 'x' stopped at t = 0.05 s", partial)
+
+    monkeypatch.setattr("flexobs.simulation.closed_loop.simulate", diverge)
+    out = tmp_path / "run.npz"
+    assert main(_simulate_argv(str(out))) == 2
+    line = one_line_error(capsys, "simulate")
+    assert line.endswith(f"stopped at t = 0.05 s; what was computed is in {out}")
+    np.testing.assert_array_equal(SimulationResult.load(out).x, partial.x)

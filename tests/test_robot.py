@@ -523,3 +523,17 @@ def test_fingerprint_changes_with_an_unaligned_joint_axis(tmp_path: Path) -> Non
     # Precondition: the dynamics differ (B1 = 0.7328 vs 0.8392 kg·m² at q = 0).
     assert abs(first.B1([0.0])[0, 0] - second.B1([0.0])[0, 0]) > 0.1
     assert first.fingerprint() != second.fingerprint()
+
+
+def test_table_lists_each_coupling_with_its_units(panda: ElasticRobot) -> None:
+    K = np.diag(np.full(panda.nv, 1000.0))
+    K[0, 2] = K[2, 0] = 25.0  # revolute - revolute
+    K[6, 7] = K[7, 6] = 4.0  # revolute joint 7 - prismatic finger
+    table = ElasticRobot(panda.model, K, 0.5, name="panda").table().splitlines()
+    names = panda.joint_names
+    assert table[-3:] == [
+        "stiffness matrix K has off-diagonal coupling terms:",
+        f"  K[{names[0]}, {names[2]}] = 25 N·m/rad",
+        f"  K[{names[6]}, {names[7]}] = 4 N·m/m",
+    ]
+    assert table[1] == "source: a pinocchio.Model in memory"

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ArgumentError, GainError
+from ..errors import ArgumentError, GainError, SimulationError
 from .options import (
     add_robot_options,
     check_output_file,
@@ -253,7 +253,15 @@ def run_simulate(args: argparse.Namespace) -> int:
         "gains_source": args.gains,
         "reference_kind": args.reference,
     }
-    result = simulate(robot, observer, controller, args.t_final, x0, settings=settings, **options)
+    try:
+        result = simulate(
+            robot, observer, controller, args.t_final, x0, settings=settings, **options
+        )
+    except SimulationError as exc:
+        if exc.result is None:
+            raise
+        written = exc.result.save(out)
+        raise SimulationError(f"{exc}; what was computed is in {written}", exc.result) from exc
     written = result.save(out)
     norm = result.error_norm
     print(
