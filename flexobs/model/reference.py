@@ -3,6 +3,13 @@
 The observer (10) needs qd, qd' and qd'' at every instant. A :class:`Reference` returns them as
 one array of shape (3, n) from :meth:`Reference.evaluate`; the last evaluation is cached, since
 the plant, the controller and the observer all ask for the same instant within one ODE step.
+
+The tracking controller's feedforward also needs the third and fourth derivatives of qd.
+:meth:`Reference.evaluate_derivatives` returns qd and its first four derivatives as shape
+(5, n): exactly for :class:`SigmoidReference` (closed form), :class:`SampledReference` (its
+quintic spline) and :class:`ConstantReference` (zero). A :class:`CallableReference` gives only
+qd, qd', qd'', so its third and fourth derivatives are central differences of qd''
+(``exact_derivatives`` is False).
 """
 
 from __future__ import annotations
@@ -29,8 +36,19 @@ __all__ = [
 class Reference:
     """Base class: a reference trajectory for ``n`` link coordinates.
 
-    Subclasses implement :meth:`_fill`, writing qd, qd', qd'' at time ``t`` into a (3, n) array.
+    Subclasses implement :meth:`_fill`, writing qd, qd', qd'' at time ``t`` into a (3, n) array,
+    and, when they can, :meth:`_fill_derivatives`, writing qd and four derivatives into (5, n).
+
+    Attributes
+    ----------
+    exact_derivatives : bool
+        Whether the third and fourth derivatives of :meth:`evaluate_derivatives` are exact
+        (otherwise central differences of qd'' with step :attr:`difference_step`).
     """
+
+    exact_derivatives = False
+    #: Step [s] of the central differences of qd'' when no closed form exists.
+    difference_step = 1e-3
 
     def __init__(self, n: int) -> None:
         if int(n) < 1:
@@ -69,6 +87,27 @@ class Reference:
             self._fill(float(time), values[i])
         return values
 
+    def evaluate_derivatives(self, t: float, out: np.ndarray) -> np.ndarray:
+        """qd and its first four time derivatives at ``t`` [s], written into ``out`` (5, n).
+
+        Units [rad, rad/s, rad/s², rad/s³, rad/s⁴]. Bypasses the cache, like
+        :meth:`evaluate_into`. The last two rows are exact when :attr:`exact_derivatives` is
+        True; otherwise central differences of qd'' (error O(h²) of qd's fifth and sixth
+        derivatives, h = :attr:`difference_step`).
+        """
+        self._fill_derivatives(float(t), out)
+        return out
+
+    def _fill_derivatives(self, t: float, out: np.ndarray) -> None:
+        """Fallback: the third and fourth derivatives from central differences of qd''."""
+        step = self.difference_step
+        self._fill(t, out[:3])
+        scratch = np.empty((2, 3, self.n))
+        self._fill(t - step, scratch[0])
+        self._fill(t + step, scratch[1])
+        out[3] = (scratch[1, 2] - scratch[0, 2]) / (2.0 * step)
+        out[4] = (scratch[1, 2] - 2.0 * out[2] + scratch[0, 2]) / (step * step)
+
     def _fill(self, t: float, out: np.ndarray) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
@@ -101,13 +140,24 @@ class SigmoidReference(Reference):
         self.amplitude.flags.writeable = False
         self.offset.flags.writeable = False
         self._has_offset = bool(np.any(self.offset))
-        self._coefficients = np.zeros((3, 1))
+        self._coefficients = np.zeros((5, 1))
         self._coefficients_flat = self._coefficients.reshape(-1)
+
+    exact_derivatives = True
 
     def _fill(self, t: float, out: np.ndarray) -> None:
         s = math.tanh(0.5 * t)
         ds = 0.5 * (1.0 - s * s)  # d/dt tanh(t/2)
-        self._coefficients_flat[:] = (s, ds, -s * ds)  # d/dt ds = -s ds
+        self._coefficients_flat[:3] = (s, ds, -s * ds)  # d/dt ds = -s ds
+        np.multiply(self._coefficients[:3], self.amplitude, out=out)
+        if self._has_offset:
+            out[0] += self.offset
+
+    def _fill_derivatives(self, t: float, out: np.ndarray) -> None:
+        s = math.tanh(0.5 * t)
+        ds = 0.5 * (1.0 - s * s)
+        # From s' = ds and ds' = -s ds: third derivative ds (s² - ds), fourth s ds (4 ds - s²).
+        self._coefficients_flat[:] = (s, ds, -s * ds, ds * (s * s - ds), s * ds * (4 * ds - s * s))
         np.multiply(self._coefficients, self.amplitude, out=out)
         if self._has_offset:
             out[0] += self.offset
@@ -129,9 +179,13 @@ class ConstantReference(Reference):
         super().__init__(qd.size)
         self.qd = as_vector(qd, self.n, "qd")
 
+    exact_derivatives = True
+
     def _fill(self, t: float, out: np.ndarray) -> None:
         out[0] = self.qd
         out[1:] = 0.0
+
+    _fill_derivatives = _fill
 
     def describe(self) -> dict:
         return {"type": "ConstantReference", "n": self.n, "qd": self.qd.tolist()}
@@ -197,15 +251,19 @@ class SampledReference(Reference):
         super().__init__(qd.shape[1])
         self.t_start, self.t_end = float(t[0]), float(t[-1])
         self._spline = make_interp_spline(t, qd, k=5)
-        self._derivatives = (self._spline, self._spline.derivative(1), self._spline.derivative(2))
+        self._derivatives = (self._spline,) + tuple(self._spline.derivative(k) for k in range(1, 5))
+
+    exact_derivatives = True
 
     def _fill(self, t: float, out: np.ndarray) -> None:
         if t < self.t_start or t > self.t_end:
             out[0] = self._spline(min(max(t, self.t_start), self.t_end))
             out[1:] = 0.0
             return
-        for order, spline in enumerate(self._derivatives):
-            out[order] = spline(t)
+        for order in range(out.shape[0]):  # 3 rows for _fill, 5 for _fill_derivatives
+            out[order] = self._derivatives[order](t)
+
+    _fill_derivatives = _fill
 
     def describe(self) -> dict:
         return {
