@@ -463,11 +463,12 @@ def test_initial_state_then_estimate_round_trips(
     lower, upper = configuration_box(robot)
     y1 = rng.uniform(lower, upper)
     y2 = y1 + rng.uniform(-0.1, 0.1, n)
-    x_hat0 = rng.uniform(-1.0, 1.0, (4, n))
+    x_hat0 = rng.uniform(-1.0, 1.0, (4, n))  # error coordinates (6)
+    qd, qd_dot = np.asarray(reference(t0))[:2]
+    absolute = x_hat0 + np.array([qd, qd_dot, np.zeros(n), np.zeros(n)])  # (q̂1, q̂1', q̂2, q̂2')
 
-    xi = observer.initial_state(t0, x_hat0, y1, y2)
+    xi = observer.initial_state(t0, absolute, y1, y2)
     assert xi.shape == (4 * n,)
-    qd = reference(t0)[0]
     expected_xi = np.concatenate(
         [
             x_hat0[0],
@@ -483,7 +484,7 @@ def test_initial_state_then_estimate_round_trips(
     # ξ2 = x̂2 - k1 d, then x̂2 = ξ2 + k1 d: exact up to rounding of k1 d (|d| <= 2 pi + 1).
     np.testing.assert_allclose(back, x_hat0, rtol=0, atol=1e-12 * gains.k1)
     # The flat and (4, n) forms of x_hat0 agree, and estimate_many is estimate per sample.
-    np.testing.assert_array_equal(observer.initial_state(t0, x_hat0.reshape(-1), y1, y2), xi)
+    np.testing.assert_array_equal(observer.initial_state(t0, absolute.reshape(-1), y1, y2), xi)
     many = observer.estimate_many(
         np.array(reference(t0))[None], xi.reshape(1, 4, n), y1[None], y2[None]
     )
@@ -629,7 +630,7 @@ EXAMPLE1_P1 = (1.0, 10.0, 30.0)
 
 @pytest.fixture(scope="module")
 def example1_runs() -> dict:
-    """Example 1 for each P1 over 3 s with the default integrator (Radau), and its objects."""
+    """Example 1 for each P1 over 3 s with the default integrator choice, and its objects."""
     runs = {}
     for p1 in EXAMPLE1_P1:
         result = example1(p1, t_final=3.0, **TIGHT)

@@ -20,7 +20,7 @@ import numpy as np
 from .._validate import check_spd, min_eigenvalue
 from ..errors import GainError, ShapeError
 
-__all__ = ["ObserverGains", "ObserverMatrices", "EXAMPLE2_CASES"]
+__all__ = ["ObserverGains", "ObserverMatrices", "EXAMPLE2_CASES", "check_example2_case"]
 
 #: (p1, p2, p3, p4) of Example 2, cases 1-3.
 EXAMPLE2_CASES = {
@@ -30,6 +30,13 @@ EXAMPLE2_CASES = {
 }
 
 _MATRIX_NAMES = ("P1", "P3", "P4", "H11", "H31", "H32")
+
+
+def check_example2_case(case) -> int:
+    """``case`` as an int if it names a case of Example 2 (1, 2 or 3), else :class:`GainError`."""
+    if isinstance(case, bool) or case not in EXAMPLE2_CASES:
+        raise GainError(f"Example 2 case must be one of {list(EXAMPLE2_CASES)}, got {case!r}")
+    return int(case)
 
 
 @dataclass(frozen=True)
@@ -136,9 +143,7 @@ class ObserverGains:
     def example2(cls, case: int) -> ObserverGains:
         """Example 2, ``case`` 1, 2 or 3: P1 = diag(1, p1, p2, 1, 1, 1), H32 = diag(1, p3, p4,
         1, 1, 1), k1 = 100, k2 = 10, P3 = P4 = H11 = I, H31 = 0."""
-        if case not in EXAMPLE2_CASES:
-            raise GainError(f"Example 2 case must be one of {list(EXAMPLE2_CASES)}, got {case!r}")
-        p1, p2, p3, p4 = EXAMPLE2_CASES[case]
+        p1, p2, p3, p4 = EXAMPLE2_CASES[check_example2_case(case)]
         return cls(
             k1=100.0,
             k2=10.0,

@@ -35,6 +35,8 @@ from .gains import ObserverGains, ObserverMatrices
 
 __all__ = ["Observer", "observer_parts"]
 
+_FLOAT = np.dtype(float)
+
 
 def observer_parts(
     robot: ElasticRobot, gains: ObserverGains, reference
@@ -77,6 +79,7 @@ class Observer:
         self._affine = self._affine_matrix()
         self._z = np.zeros(10 * n)
         self._w = np.zeros(6 * n)
+        self._correction = np.zeros(n)
         # Views made once: slicing costs time on the hot path.
         z = self._z
         self._z_xi, self._z_y1, self._z_y2, self._z_u = (
@@ -85,6 +88,8 @@ class Observer:
             z[5 * n : 6 * n],
             z[6 * n : 7 * n],
         )
+        self._z_inputs = z[: 7 * n]
+        self._flat_shape, self._joint_shape = (4 * n,), (n,)
         self._reference_slot = z[7 * n :].reshape(3, n)
         w = self._w
         self._w_xi_dot, self._w_velocity, self._w_torque = w[: 4 * n], w[4 * n : 5 * n], w[5 * n :]
@@ -120,6 +125,17 @@ class Observer:
         return np.ascontiguousarray(np.vstack(rows))
 
     # ------------------------------------------------------------------ the hot path
+    @property
+    def affine_matrix(self) -> np.ndarray:
+        """W of ``W z = (affine part of ξ', v̂, τ̂)``, shape (6 n, 10 n), read-only.
+
+        z = (ξ1, ξ2, ξ3, ξ4, y1, y2, u, qd, qd', qd''); ξ' is the first 4 n rows plus ABA of
+        the last 2 n rows (velocity v̂ and torque τ̂ of (10.2)) added to the ξ2' rows.
+        """
+        view = self._affine.view()
+        view.flags.writeable = False
+        return view
+
     def derivative(self, t: float, xi, y1, y2, u, out: np.ndarray | None = None) -> np.ndarray:
         """ξ' of (10) at time ``t``.
 
@@ -146,33 +162,67 @@ class Observer:
         n = self.n
         if not (type(t) is float and math.isfinite(t)):
             t = as_number(t, "t", " [s]")
-        if not (type(xi) is np.ndarray and xi.shape == (4 * n,)):
-            xi = np.asarray(xi, dtype=float)
-            if xi.shape == (4, n):
-                xi = xi.reshape(-1)
-        xi = as_vector(xi, 4 * n, "xi")
-        y1 = as_vector(y1, n, "y1")
-        y2 = as_vector(y2, n, "y2")
-        u = as_vector(u, n, "u")
+        # Fast path: flat float64 arrays of the right sizes (float64 is a singleton dtype);
+        # anything else takes the full per-argument checks.
+        flat, joints = self._flat_shape, self._joint_shape
+        if not (
+            type(xi) is np.ndarray
+            and type(y1) is np.ndarray
+            and type(y2) is np.ndarray
+            and type(u) is np.ndarray
+            and xi.shape == flat
+            and y1.shape == joints
+            and y2.shape == joints
+            and u.shape == joints
+            and xi.dtype is _FLOAT
+            and y1.dtype is _FLOAT
+            and y2.dtype is _FLOAT
+            and u.dtype is _FLOAT
+        ):
+            xi, y1, y2, u = self._checked_inputs(xi, y1, y2, u)
         if out is None:
             out = np.empty(4 * n)
-        elif not (isinstance(out, np.ndarray) and out.shape == (4 * n,) and out.dtype == float):
+        elif not (type(out) is np.ndarray and out.shape == flat and out.dtype is _FLOAT):
             raise ShapeError(f"out has shape {np.shape(out)}, expected ({4 * n},) of float64")
-        return self.derivative_unchecked(t, xi, y1, y2, u, out)
+        self._load(xi, y1, y2, u)
+        inputs = self._z_inputs
+        # z·z is finite exactly when every entry is, unless it overflows: then decide per entry.
+        if not math.isfinite(np.dot(inputs, inputs)):
+            self._checked_inputs(xi, y1, y2, u)
+        return self._finish(t, y1, out)
 
-    def derivative_unchecked(self, t, xi, y1, y2, u, out: np.ndarray) -> np.ndarray:
-        """:meth:`derivative` without input checks: flat float arrays of the right sizes only."""
+    def _checked_inputs(self, xi, y1, y2, u):
+        """The full checks, naming the argument at fault."""
+        n = self.n
+        xi = np.asarray(xi, dtype=float) if not isinstance(xi, np.ndarray) else xi
+        if xi.shape == (4, n):
+            xi = xi.reshape(-1)
+        return (
+            as_vector(xi, 4 * n, "xi"),
+            as_vector(y1, n, "y1"),
+            as_vector(y2, n, "y2"),
+            as_vector(u, n, "u"),
+        )
+
+    def _load(self, xi, y1, y2, u) -> None:
         self._z_xi[:] = xi
         self._z_y1[:] = y1
         self._z_y2[:] = y2
         self._z_u[:] = u
-        self._reference_slot[...] = self.reference.evaluate(t)
+
+    def _finish(self, t, y1, out: np.ndarray) -> np.ndarray:
+        self.reference.evaluate_into(t, self._reference_slot)  # straight into z, no copy
         np.dot(self._affine, self._z, out=self._w)
         out[:] = self._w_xi_dot
         # (10.2): the only nonlinear term, one ABA call
         xi2_dot = out[self.n : 2 * self.n]
         xi2_dot += pin.aba(self._model, self._data, y1, self._w_velocity, self._w_torque)
         return out
+
+    def derivative_unchecked(self, t, xi, y1, y2, u, out: np.ndarray) -> np.ndarray:
+        """:meth:`derivative` without input checks: flat float arrays of the right sizes only."""
+        self._load(xi, y1, y2, u)
+        return self._finish(t, y1, out)
 
     def derivative_jacobian(self, t: float, xi, y1, y2, u) -> np.ndarray:
         """Jacobian of ξ' with respect to (ξ, y1, y2, u), shape (4 n, 7 n).
@@ -201,14 +251,32 @@ class Observer:
     def estimate(self, t: float, xi, y1, y2) -> np.ndarray:
         """The estimates x̂ of (9), shape (4, n), in error coordinates [rad, rad/s, rad, rad/s]."""
         n = self.n
-        xi = as_vector(np.asarray(xi, dtype=float).reshape(-1), 4 * n, "xi").reshape(4, n)
+        xi = as_vector(np.asarray(xi, dtype=float).reshape(-1), 4 * n, "xi")
         y1 = as_vector(y1, n, "y1")
         y2 = as_vector(y2, n, "y2")
+        return self.estimate_unchecked(t, xi, y1, y2, np.empty(4 * n)).reshape(4, n)
+
+    def estimate_unchecked(self, t: float, xi, y1, y2, out: np.ndarray) -> np.ndarray:
+        """The estimates (9), x̂ = (x̂1, x̂2, x̂3, x̂4), written into ``out`` of shape (4 n,).
+
+        Error coordinates [rad, rad/s, rad, rad/s]; the estimated link velocity is
+        x̂2 + qd'. Unchecked flat float arrays, no allocation: for per-sample use.
+        """
+        n = self.n
         qd = self.reference.evaluate(t)[0]
-        x_hat = xi.copy()
-        x_hat[1] += self.matrices.k1 * (y1 - qd - xi[0])
-        x_hat[3] += self.matrices.k2 * (y2 - xi[2])
-        return x_hat
+        out[:] = xi
+        x2_hat = out[n : 2 * n]
+        x4_hat = out[3 * n :]
+        # x̂2 = ξ2 + k1 (y1 - qd - ξ1), x̂4 = ξ4 + k2 (y2 - ξ3)   (9)
+        correction = self._correction
+        np.subtract(y1, qd, out=correction)
+        correction -= xi[:n]
+        correction *= self.matrices.k1
+        x2_hat += correction
+        np.subtract(y2, xi[2 * n : 3 * n], out=correction)
+        correction *= self.matrices.k2
+        x4_hat += correction
+        return out
 
     def estimate_many(self, reference, xi, y1, y2) -> np.ndarray:
         """Estimates (9) along a trajectory.
@@ -240,16 +308,20 @@ class Observer:
         return self.estimate(t, xi, y1, y2)[3]
 
     def initial_state(self, t0: float, x_hat0, y1, y2) -> np.ndarray:
-        """The observer state ξ(t0) that gives the initial estimates ``x_hat0``.
+        """The observer state ξ(t0) that gives the initial estimate ``x_hat0``.
 
-        Inverts (9): ξ1 = x̂1, ξ3 = x̂3, ξ2 = x̂2 - k1 (y1 - qd - x̂1), ξ4 = x̂4 - k2 (y2 - x̂3).
+        ``x_hat0`` is absolute, (q̂1, q̂1', q̂2, q̂2'), like the plant's initial state; None
+        starts the estimate from the measurements: q̂1 = y1 (so x̂1 = y1 - qd), q̂2 = y2 and
+        zero velocities. In the error coordinates (6) the estimate is x̂1 = q̂1 - qd,
+        x̂2 = q̂1' - qd', x̂3 = q̂2, x̂4 = q̂2', and (9) solved for ξ gives ξ1 = x̂1, ξ3 = x̂3,
+        ξ2 = x̂2 - k1 (y1 - qd - x̂1), ξ4 = x̂4 - k2 (y2 - x̂3).
 
         Parameters
         ----------
         t0 : float
             Initial time [s].
-        x_hat0 : array_like, shape (4, n) or (4 n,)
-            Initial estimates in error coordinates [rad, rad/s, rad, rad/s].
+        x_hat0 : array_like, shape (4, n) or (4 n,), or None
+            Initial estimate (q̂1, q̂1', q̂2, q̂2') [rad, rad/s, rad, rad/s].
         y1, y2 : array_like, shape (n,)
             Link and motor positions measured at t0 [rad].
 
@@ -258,14 +330,22 @@ class Observer:
         numpy.ndarray, shape (4 n,)
         """
         n = self.n
-        x_hat0 = np.asarray(x_hat0, dtype=float)
-        x_hat0 = as_vector(x_hat0.reshape(-1), 4 * n, "x_hat0").reshape(4, n)
         y1 = as_vector(y1, n, "y1")
         y2 = as_vector(y2, n, "y2")
-        qd = self.reference.evaluate(t0)[0]
-        xi = x_hat0.copy()
-        xi[1] -= self.matrices.k1 * (y1 - qd - x_hat0[0])
-        xi[3] -= self.matrices.k2 * (y2 - x_hat0[2])
+        if x_hat0 is None:
+            absolute = np.zeros((4, n))
+            absolute[0] = y1
+            absolute[2] = y2
+        else:
+            absolute = np.asarray(x_hat0, dtype=float)
+            absolute = as_vector(absolute.reshape(-1), 4 * n, "x_hat0").reshape(4, n)
+        reference = self.reference.evaluate(t0)
+        x_hat = absolute.copy()
+        x_hat[0] -= reference[0]  # (6): x̂1 = q̂1 - qd
+        x_hat[1] -= reference[1]  # x̂2 = q̂1' - qd'
+        xi = x_hat.copy()
+        xi[1] -= self.matrices.k1 * (y1 - reference[0] - x_hat[0])
+        xi[3] -= self.matrices.k2 * (y2 - x_hat[2])
         return xi.reshape(-1)
 
     def describe(self) -> dict:

@@ -8,7 +8,9 @@ Both start the robot at rest at q = 0 and the observer at x̂2(0) = x̂4(0) = 0.
 joints, the rest 0. The paper writes these in the error coordinates (6)-(7), where
 x2 = q1' - qd' = -½ at t = 0; taken literally (``x_hat0_reading="literal"``, the default) the
 initial link-velocity error is x̃2(0) = -0.51. Reading 0.01 as an estimate of q1'(0) instead
-(``x_hat0_reading="velocity"``) gives x̃2(0) = -0.01.
+(``x_hat0_reading="velocity"``) gives x̃2(0) = -0.01. The setups return x̂(0) absolute,
+(q̂1, q̂1', q̂2, q̂2') = x̂ + (qd, qd', 0, 0) at t = 0, the convention of
+:func:`~flexobs.simulate`; the runs are the same numbers as before.
 
 The tracking input is not given in the paper; both examples use
 :class:`~flexobs.TrackingController` fed with the true state unless ``feedback="estimate"``.
@@ -19,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ArgumentError, GainError
-from ..estimators.gains import EXAMPLE2_CASES, ObserverGains
+from ..estimators.gains import EXAMPLE2_CASES, ObserverGains, check_example2_case
 from ..estimators.observer import Observer
 from ..io.results import SimulationResult
 from ..model.reference import SigmoidReference
@@ -47,21 +49,28 @@ X_HAT0_READINGS = ("literal", "velocity")
 T_FINAL = 10.0
 
 
-def _initial_estimates(moving, qd_dot0: np.ndarray, reading: str) -> np.ndarray:
-    """x̂(0), shape (4, n): 0.01 on x̂2 and x̂4 of the moving joints."""
+def _initial_estimates(moving, reference0: np.ndarray, reading: str) -> np.ndarray:
+    """The paper's x̂(0), 0.01 on x̂2 and x̂4 of the moving joints, made absolute.
+
+    ``reference0`` is (qd, qd', qd'') at t = 0, shape (3, n). Returns (q̂1, q̂1', q̂2, q̂2'),
+    shape (4, n), the convention of :func:`~flexobs.simulate`.
+    """
     if reading not in X_HAT0_READINGS:
         raise ArgumentError(f"x_hat0_reading must be one of {X_HAT0_READINGS}, got {reading!r}")
-    n = qd_dot0.size
-    x_hat0 = np.zeros((4, n))
+    n = reference0.shape[1]
+    x_hat0 = np.zeros((4, n))  # the paper's error coordinates (6)
     x_hat0[1, moving] = 0.01
     x_hat0[3, moving] = 0.01
     if reading == "velocity":
-        x_hat0[1] -= qd_dot0  # 0.01 estimates q1'(0) = x2(0) + qd'(0)
-    return x_hat0
+        x_hat0[1] -= reference0[1]  # 0.01 estimates q1'(0) = x2(0) + qd'(0)
+    absolute = x_hat0.copy()
+    absolute[0] += reference0[0]  # q̂1 = x̂1 + qd
+    absolute[1] += reference0[1]  # q̂1' = x̂2 + qd'
+    return absolute
 
 
 def example1_setup(p1: float, x_hat0_reading: str = "literal"):
-    """Robot, observer, controller, x0 and x̂(0) of Example 1 for P1 = ``p1``."""
+    """Robot, observer, controller, x0 and x̂(0) (absolute) of Example 1 for P1 = ``p1``."""
     if not (np.isfinite(p1) and p1 > 0):
         raise GainError(f"p1 must be positive, got {p1!r}")
     robot = elastic_pendulum()
@@ -69,20 +78,19 @@ def example1_setup(p1: float, x_hat0_reading: str = "literal"):
     observer = Observer(robot, ObserverGains.example1(p1), reference)
     controller = TrackingController(robot, reference)
     x0 = np.zeros(4)
-    x_hat0 = _initial_estimates([0], reference.evaluate(0.0)[1].copy(), x_hat0_reading)
+    x_hat0 = _initial_estimates([0], reference.evaluate(0.0).copy(), x_hat0_reading)
     return robot, observer, controller, x0, x_hat0
 
 
 def example2_setup(case: int, x_hat0_reading: str = "literal", robot: ElasticRobot | None = None):
-    """Robot, observer, controller, x0 and x̂(0) of Example 2, ``case`` 1, 2 or 3."""
-    if case not in EXAMPLE2_CASES:
-        raise GainError(f"Example 2 case must be one of {list(EXAMPLE2_CASES)}, got {case!r}")
+    """Robot, observer, controller, x0 and x̂(0) (absolute) of Example 2, ``case`` 1, 2 or 3."""
+    case = check_example2_case(case)
     robot = robot or puma560()
     reference = SigmoidReference([0.0, 1.0, 1.0, 0.0, 0.0, 0.0])
     observer = Observer(robot, ObserverGains.example2(case), reference)
     controller = TrackingController(robot, reference)
     x0 = np.zeros(24)
-    x_hat0 = _initial_estimates([1, 2], reference.evaluate(0.0)[1].copy(), x_hat0_reading)
+    x_hat0 = _initial_estimates([1, 2], reference.evaluate(0.0).copy(), x_hat0_reading)
     return robot, observer, controller, x0, x_hat0
 
 
@@ -112,8 +120,8 @@ def example1(
     robot, observer, controller, x0, x_hat0 = example1_setup(p1, x_hat0_reading)
     settings = {"example": 1, "p1": float(p1), "x_hat0_reading": x_hat0_reading}
     return simulate(
-        robot, observer, controller, t_final, x0, x_hat0,
-        feedback=feedback, settings=settings, **simulate_options,
+        observer, controller, t_final, x0, x_hat0,
+        plant=robot, feedback=feedback, settings=settings, **simulate_options,
     )  # fmt: skip
 
 
@@ -140,6 +148,6 @@ def example2(
         "x_hat0_reading": x_hat0_reading,
     }
     return simulate(
-        robot, observer, controller, t_final, x0, x_hat0,
-        feedback=feedback, settings=settings, **simulate_options,
+        observer, controller, t_final, x0, x_hat0,
+        plant=robot, feedback=feedback, settings=settings, **simulate_options,
     )  # fmt: skip

@@ -13,7 +13,8 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import ArgumentError, SimulationError
+from ..errors import SimulationError
+from ..estimators.gains import check_example2_case
 from ..io.results import SimulationResult
 from .examples import EXAMPLE1_P1, EXAMPLE2_CASES, T_FINAL, example1, example2
 from .figures import plot_error_components, plot_error_norms, plot_w_squared
@@ -52,10 +53,7 @@ def example1_runs(p1_values=EXAMPLE1_P1, **options) -> list[RunSpec]:
 
 def example2_runs(cases=tuple(EXAMPLE2_CASES), **options) -> list[RunSpec]:
     """Run specifications for Example 2."""
-    for case in cases:
-        if case not in EXAMPLE2_CASES:
-            raise ArgumentError(f"Example 2 case must be one of {list(EXAMPLE2_CASES)}, got {case}")
-    return [RunSpec(2, int(case), **options) for case in cases]
+    return [RunSpec(2, check_example2_case(case), **options) for case in cases]
 
 
 def _run(spec: RunSpec):
