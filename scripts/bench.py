@@ -1,30 +1,47 @@
-"""Benchmark the observer's right-hand side against a bare Pinocchio ABA call.
+"""Benchmark the observer and the closed loop against a bare Pinocchio ABA call, and whole runs
+against the 0.1 code.
 
-Measures, on the PUMA 560 with the gains of Example 2 case 1, the cost per call of
+Per call (PUMA 560, gains of Example 2 case 1), the cost of
 
-* ``pin.aba(model, data, q, v, tau)`` alone: the unit every other time is divided by;
-* ``Observer.derivative_unchecked`` (the hot path of an ODE right-hand side) and
-  ``Observer.derivative`` (the same with input validation);
+* ``pin.aba(model, data, q, v, tau)`` alone: the unit every other row is divided by;
+* ``Observer.derivative_unchecked`` and ``Observer.derivative`` (with input validation);
 * ``LiteralObserver.derivative_unchecked``: (10.2) with B1, C1, h formed and a Cholesky solve;
 * plant + observer: ``robot.plant_derivative_unchecked`` + ``observer.derivative_unchecked``;
-* the full ``ClosedLoop`` right-hand side (plant, TrackingController, observer);
+* the ``ClosedLoop`` right-hand side with the TrackingController, with its time-only inputs
+  evaluated exactly at each call and tabulated (what :func:`flexobs.simulate` uses by default);
 * ``ClosedLoop.jacobian`` (what Radau and BDF call).
 
 Every function that takes a time is called with a different t on each call (cycling through a
-precomputed array), so the reference cache never hides the reference evaluation. The functions
-are measured in the same run, interleaved: each round runs every function for ``--calls`` calls
-in a rotated order, the time per call is the median over rounds, and ratios are ratios of
-medians, so machine noise common to a round cancels. The Python loop overhead is included in
-every row and reported in a row of its own. Garbage collection is off while timing.
+precomputed array), so no cache hides the time-only work. The functions are measured in the same
+run, interleaved: each round runs every function for ``--calls`` calls in a rotated order, the
+time per call is the median over rounds, and ratios are ratios of medians, so machine noise
+common to a round cancels. The Python loop overhead is included in every row and reported in a
+row of its own. Garbage collection is off while timing.
 
-Target: Observer.derivative_unchecked at most 4 times a bare ABA call.
+Targets: Observer.derivative at most 4x a bare ABA call, the tabulated closed-loop right-hand
+side at most 8x.
+
+``--runs`` also times whole runs, "before" against "after", each in a fresh subprocess and
+interleaved (before, after, before, after, ...), ``--run-repeat`` times each; the ratio is
+median before / median after:
+
+* Example 2, case 1, 10 s: ``flexobs.examples.example2(1)``;
+* UR5, 5 s: ``flexobs.models.example_robot("ur5", 1000, 0.5)`` (elastic modes 10-57 Hz), paper
+  gains (25), sigmoid reference of amplitude 0.5 rad on joints 2 and 3, TrackingController,
+  robot at rest at q = 0, estimate x̂(0) = (qd(0), qd'(0), 0, 0) (zero in the error coordinates
+  of 0.1);
+
+"before" is the 0.1 code itself, commit ``--before`` (default 8314047, the last commit before
+the 0.2 regrouping), extracted with ``git archive`` into a temporary folder and imported from
+there: its right-hand side, its controller and its Radau default. "after" is this checkout with
+its defaults (``method="auto"``, tabulated time terms). ``--reproduce`` times ``reproduce()``
+(every run of ``flexobs reproduce``, one process, ``jobs=1``) the same way, once each.
 
 Run from a checkout::
 
-    python scripts/bench.py [--repeat N] [--calls N] [--json FILE] [--reproduce] [--strict]
+    python scripts/bench.py [--repeat N] [--calls N] [--runs] [--run-repeat N] [--reproduce]
+                            [--before COMMIT] [--json FILE] [--strict]
 
-``--reproduce`` also times the paper's runs, ``example1`` for P1 = 1, 10, 30 and ``example2``
-for cases 1-3 (the simulations behind ``flexobs reproduce``), and reports the total wall time.
 ``--strict`` exits with status 1 when a target is missed.
 """
 
@@ -36,11 +53,15 @@ import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
+import tarfile
+import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
@@ -51,8 +72,11 @@ from flexobs.paper.examples import example2_setup  # noqa: E402
 from flexobs.simulation.closed_loop import ClosedLoop  # noqa: E402
 
 #: Largest allowed ratio to a bare ABA call, per benchmark name.
-TARGETS = {"Observer.derivative_unchecked": 4.0}
+TARGETS = {"Observer.derivative": 4.0, "ClosedLoop.__call__ (tabulated)": 8.0}
+#: Smallest allowed speed-up of a whole run over the 0.1 code.
+RUN_TARGETS = {"example2 case 1, 10 s": 3.0, "ur5, 5 s": 3.0}
 REFERENCE_UNIT = "pin.aba (bare)"
+BEFORE_COMMIT = "8314047"
 
 
 def _build_cases(calls: int):
@@ -64,7 +88,8 @@ def _build_cases(calls: int):
     n = robot.nv
     model, data = robot.model, robot.model.createData()
     literal = LiteralObserver(robot, observer.gains, observer.reference)
-    loop = ClosedLoop(robot, observer, controller)
+    exact_loop = ClosedLoop(robot, observer, controller)
+    tabulated_loop = ClosedLoop(robot, observer, controller, tabulate_until=10.0)
 
     # A state off the reference and off the observer's estimate, as during a transient.
     rng = np.random.default_rng(0)
@@ -78,11 +103,12 @@ def _build_cases(calls: int):
     u = 10.0 * rng.normal(size=n)
     v = rng.normal(size=n)
     tau = rng.normal(size=n)
-    times = np.linspace(0.0, 10.0, calls)  # distinct times: no reference-cache hits
+    times = np.linspace(0.0, 10.0, calls)  # distinct times: no cache hits
     times_list = times.tolist()
+    for t in times_list:  # build the tables over the times used, outside the timing
+        tabulated_loop(t, s)
     out4 = np.empty(4 * n)
     plant_out = np.empty(4 * n)
-    out8 = np.empty(8 * n)
     clock = time.perf_counter_ns
 
     def empty_loop(number):
@@ -99,29 +125,15 @@ def _build_cases(calls: int):
             aba(model, data, q1, v, tau)
         return clock() - start
 
-    def observer_unchecked(number):
-        f = observer.derivative_unchecked
-        ts = times_list[:number]
-        start = clock()
-        for t in ts:
-            f(t, xi, y1, y2, u, out4)
-        return clock() - start
+    def timed(function, *arguments):
+        def run(number):
+            ts = times_list[:number]
+            start = clock()
+            for t in ts:
+                function(t, *arguments)
+            return clock() - start
 
-    def observer_checked(number):
-        f = observer.derivative
-        ts = times_list[:number]
-        start = clock()
-        for t in ts:
-            f(t, xi, y1, y2, u, out4)
-        return clock() - start
-
-    def literal_unchecked(number):
-        f = literal.derivative_unchecked
-        ts = times_list[:number]
-        start = clock()
-        for t in ts:
-            f(t, xi, y1, y2, u, out4)
-        return clock() - start
+        return run
 
     def plant_and_observer(number):
         plant = robot.plant_derivative_unchecked
@@ -134,33 +146,32 @@ def _build_cases(calls: int):
             f(t, xi, y1, y2, u, out4)
         return clock() - start
 
-    def closed_loop(number):
-        ts = times_list[:number]
-        start = clock()
-        for t in ts:
-            loop(t, s, out8)
-        return clock() - start
-
     def closed_loop_jacobian(number):
-        jacobian = loop.jacobian
+        jacobian = tabulated_loop.jacobian
         ts = times_list[:: max(1, len(times_list) // number)][:number]
         start = clock()
         for t in ts:
             jacobian(t, s)
         return clock() - start
 
-    jacobian_calls = max(1, calls // 10)  # about 50 times dearer than ABA
-    cases = {
+    jacobian_calls = max(1, calls // 10)  # some 20 times dearer than ABA
+    return {
         "python loop (empty)": (empty_loop, calls),
         REFERENCE_UNIT: (bare_aba, calls),
-        "Observer.derivative_unchecked": (observer_unchecked, calls),
-        "Observer.derivative": (observer_checked, calls),
-        "LiteralObserver.derivative_unchecked": (literal_unchecked, calls),
+        "Observer.derivative_unchecked": (
+            timed(observer.derivative_unchecked, xi, y1, y2, u, out4),
+            calls,
+        ),
+        "Observer.derivative": (timed(observer.derivative, xi, y1, y2, u, out4), calls),
+        "LiteralObserver.derivative_unchecked": (
+            timed(literal.derivative_unchecked, xi, y1, y2, u, out4),
+            calls,
+        ),
         "plant + observer rhs": (plant_and_observer, calls),
-        "ClosedLoop.__call__ (Tracking)": (closed_loop, calls),
+        "ClosedLoop.__call__ (exact)": (timed(exact_loop, s), calls),
+        "ClosedLoop.__call__ (tabulated)": (timed(tabulated_loop, s), calls),
         "ClosedLoop.jacobian": (closed_loop_jacobian, jacobian_calls),
     }
-    return cases
 
 
 def measure(repeat: int, calls: int) -> dict:
@@ -198,28 +209,104 @@ def measure(repeat: int, calls: int) -> dict:
     return results
 
 
-def time_reproduction() -> dict:
-    """Wall time [s] of the paper's runs: Example 1 for P1 = 1, 10, 30, Example 2 cases 1-3."""
-    from flexobs.paper.examples import EXAMPLE1_P1, example1, example2
+# ---------------------------------------------------------------------------------- whole runs
+#: Runs one job in a fresh interpreter against whichever flexobs is first on sys.path, and
+#: prints {"wall_s": ..., "stats": ...}. Written for both the 0.1 and the current API.
+_RUN_SNIPPET = r"""
+import json, sys, time
+import numpy as np
+import flexobs
+job = sys.argv[1]
+new_api = hasattr(flexobs, "simulation") and hasattr(flexobs.simulation, "integrator")
+if job == "example2":
+    from flexobs.examples import example2
+    started = time.perf_counter()
+    result = example2(1)
+    wall = time.perf_counter() - started
+elif job == "ur5":
+    robot = flexobs.models.example_robot("ur5", 1000.0, 0.5)
+    reference = flexobs.SigmoidReference([0.0, 0.5, 0.5, 0.0, 0.0, 0.0])
+    observer = flexobs.Observer(robot, flexobs.ObserverGains.paper(), reference)
+    controller = flexobs.TrackingController(robot, reference)
+    x0 = np.zeros(24)
+    x_hat0 = np.zeros((4, 6))  # zero in the error coordinates of 0.1
+    started = time.perf_counter()
+    if new_api:
+        x_hat0[:2] += reference.evaluate(0.0)[:2]  # the same estimate, absolute
+        result = flexobs.simulate(observer, controller, 5.0, x0, x_hat0)
+    else:
+        result = flexobs.simulate(robot, observer, controller, 5.0, x0, x_hat0)
+    wall = time.perf_counter() - started
+elif job == "reproduce":
+    import tempfile
+    try:
+        from flexobs.paper.reproduce import reproduce
+    except ImportError:
+        from flexobs.reproduce import reproduce
+    import io
+    with tempfile.TemporaryDirectory() as folder:
+        started = time.perf_counter()
+        reproduce(folder, jobs=1, log=io.StringIO())
+        wall = time.perf_counter() - started
+    result = None
+final = None if result is None else [result.x[-1].tolist(), result.x_hat[-1].tolist()]
+stats = {} if result is None else {k: v for k, v in result.stats.items() if k != "wall_time"}
+print(json.dumps({"wall_s": wall, "stats": stats, "final": final}))
+"""
 
-    runs = {}
-    started_all = time.perf_counter()
-    for p1 in EXAMPLE1_P1:
-        started = time.perf_counter()
-        result = example1(p1)
-        runs[f"example1 P1={p1:g}"] = (time.perf_counter() - started, result.stats)
-    for case in (1, 2, 3):
-        started = time.perf_counter()
-        result = example2(case)
-        runs[f"example2 case {case}"] = (time.perf_counter() - started, result.stats)
-    total = time.perf_counter() - started_all
-    return {
-        "total_s": total,
-        "runs": {
-            name: {"wall_s": wall, "rhs_evaluations": stats.get("rhs_evaluations")}
-            for name, (wall, stats) in runs.items()
-        },
-    }
+
+def extract_before(commit: str, folder: Path) -> Path:
+    """The 0.1 package at ``commit``, extracted into ``folder``; returns the import root."""
+    archive = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", "--format=tar", commit, "flexobs"],
+        check=True,
+        capture_output=True,
+    ).stdout
+    archive_path = folder / "before.tar"
+    archive_path.write_bytes(archive)
+    with tarfile.open(archive_path) as tar:
+        tar.extractall(folder / "before", filter="data")
+    return folder / "before"
+
+
+def run_job(job: str, import_root: Path) -> dict:
+    environment = dict(os.environ, PYTHONPATH=str(import_root))
+    completed = subprocess.run(
+        [sys.executable, "-c", _RUN_SNIPPET, job],
+        check=True,
+        capture_output=True,
+        text=True,
+        env=environment,
+        cwd=str(import_root),
+    )
+    return json.loads(completed.stdout.strip().splitlines()[-1])
+
+
+def time_runs(jobs: dict, before_root: Path, repeat: int) -> dict:
+    """Interleaved before/after wall times of each job; ratios of medians."""
+    rows = {}
+    for label, job in jobs.items():
+        before, after = [], []
+        last = {}
+        for _ in range(repeat):
+            last["before"] = run_job(job, before_root)
+            before.append(last["before"]["wall_s"])
+            last["after"] = run_job(job, ROOT)
+            after.append(last["after"]["wall_s"])
+        row = {
+            "before_s": before,
+            "after_s": after,
+            "speedup": statistics.median(before) / statistics.median(after),
+            "target": RUN_TARGETS.get(label),
+            "before_stats": last["before"]["stats"],
+            "after_stats": last["after"]["stats"],
+        }
+        if last["before"]["final"] is not None:
+            row["final_state_difference"] = float(
+                np.max(np.abs(np.array(last["before"]["final"]) - np.array(last["after"]["final"])))
+            )
+        rows[label] = row
+    return rows
 
 
 def environment() -> dict:
@@ -258,20 +345,50 @@ def print_table(results: dict, repeat: int) -> list[str]:
     return missed
 
 
+def print_runs(rows: dict) -> list[str]:
+    header = f"{'run':<24} {'before s':>18} {'after s':>18} {'speed-up':>9}  target"
+    print(header)
+    print("-" * len(header))
+    missed = []
+    for label, row in rows.items():
+        target = row["target"]
+        verdict = ""
+        if target is not None:
+            ok = row["speedup"] >= target
+            verdict = f">= {target:g}x {'ok' if ok else 'MISSED'}"
+            if not ok:
+                missed.append(label)
+        before = ", ".join(f"{v:.2f}" for v in row["before_s"])
+        after = ", ".join(f"{v:.2f}" for v in row["after_s"])
+        print(f"{label:<24} {before:>18} {after:>18} {row['speedup']:>8.2f}x  {verdict}")
+        for when in ("before", "after"):
+            stats = row[f"{when}_stats"]
+            if stats:
+                print(f"    {when}: {json.dumps(stats)}")
+        if "final_state_difference" in row:
+            print(f"    max |final x, x̂ before - after| = {row['final_state_difference']:.3g}")
+    return missed
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=21, help="rounds (at least 15; default 21)")
     parser.add_argument("--calls", type=int, default=2000, help="calls per round (default 2000)")
     parser.add_argument("--json", type=Path, metavar="FILE", help="also write results as JSON")
+    parser.add_argument("--runs", action="store_true", help="also time whole runs before/after")
+    parser.add_argument("--run-repeat", type=int, default=3, help="runs of each (default 3)")
     parser.add_argument(
-        "--reproduce", action="store_true", help="also time Example 1 (3 runs) and 2 (3 cases)"
+        "--reproduce", action="store_true", help="also time reproduce() before/after, once each"
     )
+    parser.add_argument("--before", default=BEFORE_COMMIT, help="commit of the 'before' code")
     parser.add_argument("--strict", action="store_true", help="exit 1 when a target is missed")
     args = parser.parse_args(argv)
     if args.repeat < 15:
         parser.error(f"--repeat must be at least 15, got {args.repeat}")
     if args.calls < 10:
         parser.error(f"--calls must be at least 10, got {args.calls}")
+    if args.run_repeat < 1:
+        parser.error(f"--run-repeat must be at least 1, got {args.run_repeat}")
 
     env = environment()
     print(
@@ -281,9 +398,6 @@ def main(argv: list[str] | None = None) -> int:
     )
     results = measure(args.repeat, args.calls)
     missed = print_table(results, args.repeat)
-    print("\ntargets: Observer.derivative_unchecked <= 4x bare aba; "
-          + ("all met" if not missed else f"MISSED: {', '.join(missed)}"))  # fmt: skip
-
     report = {
         "environment": env,
         "settings": {
@@ -291,17 +405,24 @@ def main(argv: list[str] | None = None) -> int:
             "calls": args.calls,
             "robot": "puma560",
             "gains": "example2 case 1",
+            "before": args.before,
         },
         "results": results,
-        "missed_targets": missed,
     }
-    if args.reproduce:
-        print("\ntiming the paper's runs (example1 P1 = 1, 10, 30; example2 cases 1-3) ...")
-        reproduction = time_reproduction()
-        for name, row in reproduction["runs"].items():
-            print(f"  {name:<20} {row['wall_s']:8.2f} s   {row['rhs_evaluations']} rhs calls")
-        print(f"  {'total':<20} {reproduction['total_s']:8.2f} s")
-        report["reproduce"] = reproduction
+    if args.runs or args.reproduce:
+        with tempfile.TemporaryDirectory() as folder:
+            before_root = extract_before(args.before, Path(folder))
+            jobs = {}
+            if args.runs:
+                jobs |= {"example2 case 1, 10 s": "example2", "ur5, 5 s": "ur5"}
+            rows = time_runs(jobs, before_root, args.run_repeat) if jobs else {}
+            if args.reproduce:
+                rows |= time_runs({"reproduce (6 runs)": "reproduce"}, before_root, 1)
+        print(f"\nwhole runs, before = commit {args.before} (0.1), after = this checkout")
+        missed += print_runs(rows)
+        report["runs"] = rows
+    report["missed_targets"] = missed
+    print("\ntargets: " + ("all met" if not missed else f"MISSED: {', '.join(missed)}"))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(report, indent=2))

@@ -16,7 +16,10 @@ The paper does not say which input u moves the robot along qd. flexobs offers:
 * :class:`ZeroController` - u = 0.
 
 A controller is called as ``controller.torque(t, q1, q1_dot, q2, q2_dot, out)`` and knows nothing
-of the observer or the integrator.
+of the observer or the integrator. All three are affine in what they are fed,
+u = w(t) - G (q1, q1', q2, q2'); :meth:`Controller.affine_gain` and
+:meth:`Controller.torque_offset` expose G and w(t) so that the closed loop needs only w(t) from
+them per call.
 """
 
 from __future__ import annotations
@@ -34,7 +37,12 @@ __all__ = ["Controller", "ZeroController", "FeedforwardController", "TrackingCon
 
 
 class Controller:
-    """Base class of the controllers: ``torque(t, q1, q1_dot, q2, q2_dot, out) -> u`` [N·m]."""
+    """Base class of the controllers: ``torque(t, q1, q1_dot, q2, q2_dot, out) -> u`` [N·m].
+
+    A controller that is affine in what it is fed, u = w(t) - G (q1, q1', q2, q2'), says so
+    through :meth:`affine_gain` (G) and :meth:`torque_offset` (w(t)); the closed loop then folds
+    G into one matrix with the plant and the observer and asks the controller only for w(t).
+    """
 
     n: int
 
@@ -43,7 +51,16 @@ class Controller:
 
     def torque_jacobian(self, t: float) -> np.ndarray:
         """∂u/∂(q1, q1', q2, q2'), shape (n, 4 n); zero unless the controller feeds back."""
-        return np.zeros((self.n, 4 * self.n))
+        gain = self.affine_gain()
+        return np.zeros((self.n, 4 * self.n)) if gain is None else -gain
+
+    def affine_gain(self) -> np.ndarray | None:
+        """G of u = w(t) - G (q1, q1', q2, q2'), shape (n, 4 n), or None if u is not affine."""
+        return None
+
+    def torque_offset(self, t: float) -> np.ndarray:  # pragma: no cover - affine ones only
+        """w(t) of u = w(t) - G (q1, q1', q2, q2'), shape (n,) [N·m]; an internal buffer."""
+        raise NotImplementedError
 
     def describe(self) -> dict:
         """A JSON-serialisable description."""
@@ -55,14 +72,35 @@ class ZeroController(Controller):
 
     def __init__(self, n: int) -> None:
         self.n = int(n)
+        self._zero = np.zeros(self.n)
 
     def torque(self, t, q1, q1_dot, q2, q2_dot, out: np.ndarray) -> np.ndarray:
         out[:] = 0.0
         return out
 
+    def affine_gain(self) -> np.ndarray:
+        return np.zeros((self.n, 4 * self.n))
+
+    def torque_offset(self, t: float) -> np.ndarray:
+        return self._zero
+
 
 class FeedforwardController(Controller):
     """The exact open-loop input ud(t) = B3 q2d''(t) + τd(t) along the reference.
+
+    τd = RNEA(qd, qd', qd'') and its first derivative
+
+        τd' = ∂τ/∂q qd' + ∂τ/∂v qd'' + B1(qd) qd'''
+
+    come from one call of Pinocchio's analytical RNEA derivatives at t, with the reference's
+    third derivative (exact for the sigmoid, sampled and constant references; a central
+    difference of qd'' for a callable one, see :mod:`flexobs.model.reference`). The second
+    derivative would need second-order RNEA derivatives, which Pinocchio's Python bindings do
+    not offer, so τd'' is the central second difference of τd at t ± h (two RNEA calls on the
+    exact reference): error O(h²) of τd's fourth derivative, rounding O(eps |τd| / h²).
+
+    Every time-only input of u is linear in ζ = (qd, qd', qd'', τd, τd', τd(t - h),
+    τd(t + h)), so w(t) = C ζ is one product with a matrix C built once.
 
     Parameters
     ----------
@@ -71,60 +109,106 @@ class FeedforwardController(Controller):
     reference : Reference or callable
         The link reference qd(t).
     time_step : float
-        Step [s] of the central differences that give τd' and τd''; the error is
-        O(time_step²) of τd's fourth derivative, the rounding error O(eps |τd| / time_step²).
+        Step h [s] of the second difference that gives τd''.
     """
 
     def __init__(self, robot: ElasticRobot, reference, time_step: float = 1e-3) -> None:
         if not (np.isfinite(time_step) and time_step > 0):
             raise ParameterError(f"time_step must be positive [s], got {time_step!r}")
         self.robot = robot
-        self.n = robot.nv
-        self.reference: Reference = as_reference(reference, self.n)
+        n = self.n = robot.nv
+        self.reference: Reference = as_reference(reference, n)
         self.time_step = float(time_step)
+        self._model = robot.model
         self._data = robot.model.createData()
         self._K_inv = np.linalg.inv(robot.K)
-        self._tau = np.zeros((3, self.n))
-        self._scratch = np.zeros((3, self.n))
-        self._desired = np.zeros((3, self.n))
-        self._desired_t = np.nan
+        self._jets = np.zeros((5, n))  # qd and four derivatives at t
+        self._side = np.zeros((2, 3, n))  # qd, qd', qd'' at t - h and t + h
+        self._zeta = np.zeros(7 * n)
+        zeta = self._zeta.reshape(7, n)
+        self._zeta_reference = zeta[:3]
+        self._zeta_tau, self._zeta_tau_dot, self._zeta_minus, self._zeta_plus = zeta[3:]
+        self._derivative_matrix = np.zeros((n, 3 * n))  # (∂τ/∂q, ∂τ/∂v, B1)
+        self._offset = np.zeros(n)
+        self._time = np.nan
+        self._set_gain(np.zeros((n, 4 * n)))
 
-    def _tau_d(self, t: float, out: np.ndarray) -> None:
-        values = self.reference.evaluate_into(t, self._scratch)  # t ± h: keep the shared cache
-        out[:] = pin.rnea(self.robot.model, self._data, values[0], values[1], values[2])
+    def _set_gain(self, gain: np.ndarray) -> None:
+        """Fold G into the matrix C of w(t) = ud(t) + G (qd, qd', q2d, q2d') = C ζ."""
+        n, h = self.n, self.time_step
+        G0, G1, G2, G3 = (gain[:, k * n : (k + 1) * n] for k in range(4))
+        B3_K_inv = self.robot.B3 @ self._K_inv
+        # q2d = qd + K⁻¹ τd, q2d' = qd' + K⁻¹ τd', q2d'' = qd'' + K⁻¹ τd'',
+        # τd'' = (τd(t - h) - 2 τd + τd(t + h)) / h², ud = B3 q2d'' + τd
+        blocks = [
+            G0 + G2,  # qd
+            G1 + G3,  # qd'
+            self.robot.B3.copy(),  # qd''
+            np.eye(n) + G2 @ self._K_inv - 2.0 * B3_K_inv / h**2,  # τd
+            G3 @ self._K_inv,  # τd'
+            B3_K_inv / h**2,  # τd(t - h)
+            B3_K_inv / h**2,  # τd(t + h)
+        ]
+        self._offset_matrix = np.ascontiguousarray(np.hstack(blocks))
+        self._time = np.nan
+
+    def _update(self, t: float) -> None:
+        """Every time-only quantity at ``t``; the last time is cached (Radau's stages repeat)."""
+        if t == self._time:
+            return
+        model, data, step = self._model, self._data, self.time_step
+        jets = self.reference.evaluate_derivatives(t, self._jets)
+        self._zeta_reference[...] = jets[:3]
+        pin.computeRNEADerivatives(model, data, jets[0], jets[1], jets[2])
+        self._zeta_tau[:] = data.tau
+        # τd' = ∂τ/∂q qd' + ∂τ/∂v qd'' + B1 qd'''
+        np.concatenate((data.dtau_dq, data.dtau_dv, data.M), axis=1, out=self._derivative_matrix)
+        np.dot(self._derivative_matrix, jets[1:4].reshape(-1), out=self._zeta_tau_dot)
+        # t ± h through the uncached evaluation, which keeps the instant shared with the observer
+        side = self.reference.evaluate_into(t - step, self._side[0])
+        self._zeta_minus[:] = pin.rnea(model, data, side[0], side[1], side[2])
+        side = self.reference.evaluate_into(t + step, self._side[1])
+        self._zeta_plus[:] = pin.rnea(model, data, side[0], side[1], side[2])
+        np.dot(self._offset_matrix, self._zeta, out=self._offset)
+        self._time = t
+
+    def reference_derivatives(self, t: float) -> np.ndarray:
+        """qd and four derivatives at ``t`` as the feedforward uses them, shape (5, n); a buffer."""
+        self._update(t)
+        return self._jets
+
+    def torque_derivatives(self, t: float) -> np.ndarray:
+        """(τd, τd', τd'') along the reference, shape (3, n) [N·m, N·m/s, N·m/s²]."""
+        self._update(t)
+        tau_ddot = (self._zeta_minus - 2.0 * self._zeta_tau + self._zeta_plus) / self.time_step**2
+        return np.stack([self._zeta_tau, self._zeta_tau_dot, tau_ddot])
 
     def desired(self, t: float) -> np.ndarray:
-        """The desired motor trajectory (q2d, q2d', q2d''), shape (3, n), and caches τd(t).
+        """The desired motor trajectory (q2d, q2d', q2d''), shape (3, n) [rad, rad/s, rad/s²].
 
-        q2d = qd + K⁻¹ τd; its derivatives use central differences of τd. The last time is
-        cached: an implicit integrator asks for the same instant many times.
+        q2d = qd + K⁻¹ τd, the motor angles at which the springs carry the link torque τd.
         """
-        if t == self._desired_t:
-            return self._desired
-        step = self.time_step
-        tau = self._tau
-        self._tau_d(t - step, tau[0])
-        self._tau_d(t + step, tau[2])
-        self._tau_d(t, tau[1])  # last, so that _scratch holds qd(t)
-        reference = self._scratch
-        desired = self._desired
-        tau_dot = (tau[2] - tau[0]) / (2.0 * step)
-        tau_ddot = (tau[2] - 2.0 * tau[1] + tau[0]) / (step * step)
-        desired[0] = reference[0] + self._K_inv @ tau[1]
-        desired[1] = reference[1] + self._K_inv @ tau_dot
-        desired[2] = reference[2] + self._K_inv @ tau_ddot
-        self._desired_t = t
-        return desired
+        tau = self.torque_derivatives(t)
+        return self._jets[:3] + tau @ self._K_inv.T
 
     def feedforward(self, t: float, out: np.ndarray) -> np.ndarray:
         """ud(t) = B3 q2d'' + τd, shape (n,) [N·m]."""
         desired = self.desired(t)
         np.multiply(self.robot.rotor_inertia, desired[2], out=out)
-        out += self._tau[1]
+        out += self._zeta_tau
         return out
 
     def torque(self, t, q1, q1_dot, q2, q2_dot, out: np.ndarray) -> np.ndarray:
-        return self.feedforward(t, out)
+        self._update(t)
+        out[:] = self._offset
+        return out
+
+    def affine_gain(self) -> np.ndarray:
+        return np.zeros((self.n, 4 * self.n))
+
+    def torque_offset(self, t: float) -> np.ndarray:
+        self._update(t)
+        return self._offset
 
     def describe(self) -> dict:
         return {"type": "FeedforwardController", "time_step": self.time_step}
@@ -132,6 +216,9 @@ class FeedforwardController(Controller):
 
 class TrackingController(FeedforwardController):
     """Feedforward plus per-joint LQR feedback on (q1 - qd, q1' - qd', q2 - q2d, q2' - q2d').
+
+    u = ud(t) - G (e_q1, e_q1', e_q2, e_q2') = w(t) - G (q1, q1', q2, q2') with
+    w(t) = ud(t) + G (qd, qd', q2d, q2d'), which depends on time only.
 
     Parameters
     ----------
@@ -176,22 +263,23 @@ class TrackingController(FeedforwardController):
                 for i in range(self.n)
             ]
         )
-        self._error = np.zeros((4, self.n))
+        self._gain = np.hstack([np.diag(self.gains[:, k]) for k in range(4)])
+        self._set_gain(self._gain)
+        self._inputs = np.zeros(4 * self.n)
 
     def torque(self, t, q1, q1_dot, q2, q2_dot, out: np.ndarray) -> np.ndarray:
-        self.feedforward(t, out)
-        reference = self._scratch
-        desired = self._desired
-        error = self._error
-        np.subtract(q1, reference[0], out=error[0])
-        np.subtract(q1_dot, reference[1], out=error[1])
-        np.subtract(q2, desired[0], out=error[2])
-        np.subtract(q2_dot, desired[1], out=error[3])
-        out -= np.einsum("ij,ji->i", self.gains, error)
+        self._update(t)
+        n, inputs = self.n, self._inputs
+        inputs[:n] = q1
+        inputs[n : 2 * n] = q1_dot
+        inputs[2 * n : 3 * n] = q2
+        inputs[3 * n :] = q2_dot
+        np.dot(self._gain, inputs, out=out)
+        np.subtract(self._offset, out, out=out)
         return out
 
-    def torque_jacobian(self, t: float) -> np.ndarray:
-        return np.hstack([-np.diag(self.gains[:, k]) for k in range(4)])
+    def affine_gain(self) -> np.ndarray:
+        return self._gain.copy()
 
     def describe(self) -> dict:
         return {
