@@ -52,7 +52,8 @@ def refused_by_argparse(capsys, argv) -> str:
     assert exit_info.value.code == 2
     captured = capsys.readouterr()
     assert "Traceback" not in captured.err and captured.out == ""
-    return captured.err.strip().splitlines()[-1]
+    (line,) = captured.err.strip().splitlines()  # one line, like every other error
+    return line
 
 
 # ------------------------------------------------------------------------------ --version
@@ -101,14 +102,15 @@ def test_bad_numbers_are_refused_before_anything_is_made(
     line = refused_by_argparse(capsys, [*argv_head, f"{option}={value}"])  # '=': '-inf' is no flag
     expected = "a positive number" if kind == "positive" else "a finite number"
     assert line == f"flexobs {argv[0]}: error: argument {option}: expected {expected}, got " \
-                   f"{value!r}"  # fmt: skip
+                   f"{value!r} (see 'flexobs {argv[0]} --help')"  # fmt: skip
     assert list(tmp_path.iterdir()) == []  # no output folder, no file
 
 
 @pytest.mark.parametrize("value", ["0", "-2", "1.5", "two"])
 def test_jobs_must_be_a_positive_integer(capsys, tmp_path, value):
     line = refused_by_argparse(capsys, ["example1", "--out", str(tmp_path / "x"), "--jobs", value])
-    assert line.endswith(f"argument --jobs: expected a positive integer, got {value!r}")
+    assert line.endswith(f"argument --jobs: expected a positive integer, got {value!r} "
+                         "(see 'flexobs example1 --help')")  # fmt: skip
 
 
 def test_one_number_parser_for_the_whole_cli():

@@ -5,8 +5,8 @@ Subcommands: ``info`` and ``robots`` (:mod:`.robots`), ``simulate`` (:mod:`.simu
 (:mod:`.examples`); the options they share are in :mod:`.options`.
 
 Every subcommand turns a :class:`~flexobs.FlexobsError`, and any file it cannot read or write,
-into one line on stderr and exit code 2; argparse refuses malformed options with exit code 2
-before any work is done.
+into one line on stderr and exit code 2; malformed options (not a number, not finite, out of
+range) are refused the same way while the arguments are parsed, before any work is done.
 """
 
 from __future__ import annotations
@@ -23,11 +23,18 @@ from .simulate import add_simulate_parser
 __all__ = ["main", "build_parser"]
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose refusals are one line, like every other error of the CLI."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``flexobs`` command."""
     from .. import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="flexobs",
         description="Nonlinear velocity observers for robots with elastic joints.",
     )
