@@ -451,3 +451,24 @@ def test_a_failed_simulation_keeps_what_was_computed(capsys, tmp_path, monkeypat
     line = one_line_error(capsys, "simulate")
     assert line.endswith(f"stopped at t = 0.05 s; what was computed is in {out}")
     np.testing.assert_array_equal(SimulationResult.load(out).x, partial.x)
+
+
+def test_replay_takes_the_elastic_parameters_of_a_file(capsys, tmp_path):
+    result_file = tmp_path / "dp.npz"
+    argv = ["simulate", "double_pendulum", "--stiffness", "150", "250", "--rotor-inertia",
+            "0.01", "--t-final", "0.05", "--out", str(result_file)]  # fmt: skip
+    assert main(argv) == 0
+    joints = SimulationResult.load(result_file).joint_names
+    same, other = tmp_path / "same.toml", tmp_path / "other.toml"
+    for file, second in ((same, 250), (other, 260)):
+        file.write_text(f"[joints.{joints[0]}]\nstiffness = 150\n"
+                        f"[joints.{joints[1]}]\nstiffness = {second}\n")  # fmt: skip
+    capsys.readouterr()
+    page = tmp_path / "page.html"
+    replay = ["replay", str(result_file), "--html", str(page), "--elastic-params"]
+    assert main([*replay, str(other)]) == 2
+    line = one_line_error(capsys, "replay")
+    assert f"joint {joints[1]!r} stiffness: 260 N·m/rad for this robot, 250 N·m/rad in" in line
+    assert f"{joints[0]!r}" not in line and not page.exists()
+    assert main([*replay, str(same)]) == 0
+    assert page.is_file()
