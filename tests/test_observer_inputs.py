@@ -432,7 +432,8 @@ def test_load_npz_of_another_format(short_result, tmp_path):
 def test_load_npz_of_a_future_version(short_result, tmp_path):
     path = _rewrite(short_result.save(tmp_path / "run"), tmp_path / "future.npz",
                     meta_change={"format_version": 3})  # fmt: skip
-    with pytest.raises(ResultFileError, match="has format version 3, this flexobs reads versions 1, 2"):
+    with pytest.raises(ResultFileError, match="has format version 3, this flexobs reads "
+                       "versions 1, 2"):  # fmt: skip
         SimulationResult.load(path)
 
 
