@@ -113,3 +113,55 @@ def test_callable_and_constant_references():
 def test_bad_references_are_refused(build, error, message):
     with pytest.raises(error, match=message):
         build()
+
+
+# ---------------------------------------------------------------------------------- qd''', qd''''
+def _difference_derivatives(reference, t, step):
+    """Third and fourth derivatives from central differences of qd'' (the first three rows)."""
+    n = reference.n
+    values = {k: reference.evaluate_into(t + k * step, np.empty((3, n)))[2] for k in (-1, 0, 1)}
+    third = (values[1] - values[-1]) / (2 * step)
+    fourth = (values[1] - 2 * values[0] + values[-1]) / step**2
+    return third, fourth
+
+
+@given(st.floats(min_value=-8.0, max_value=8.0, allow_nan=False))
+def test_sigmoid_third_and_fourth_derivatives(t):
+    reference = SigmoidReference([0.0, 1.0, -2.0], offset=[0.5, 0.0, 1.0])
+    derivatives = reference.evaluate_derivatives(t, np.empty((5, 3)))
+    assert reference.exact_derivatives
+    np.testing.assert_array_equal(derivatives[:3], reference.evaluate_into(t, np.empty((3, 3))))
+    third, fourth = _difference_derivatives(reference, t, 1e-3)
+    # h = 1e-3: truncation h²/6 |qd⁽⁵⁾| and h²/12 |qd⁽⁶⁾| below 1e-6 for amplitudes ≤ 2,
+    # rounding eps |qd''| / h² ≈ 1e-10; a wrong sign or factor errs by O(0.1)
+    np.testing.assert_allclose(derivatives[3], third, rtol=0, atol=2e-6)
+    np.testing.assert_allclose(derivatives[4], fourth, rtol=0, atol=2e-6)
+
+
+def test_sampled_reference_derivatives_are_the_splines():
+    t = np.linspace(0.0, 4.0, 401)
+    reference = SampledReference(t, np.column_stack([np.sin(t), np.cos(2 * t)]))
+    assert reference.exact_derivatives
+    for time in (0.77, 2.31):
+        derivatives = reference.evaluate_derivatives(time, np.empty((5, 2)))
+        # the quintic spline of smooth samples every 10 ms follows sin and cos closely up to
+        # the fourth derivative (error ~ h^(6-k) of the sixth derivative)
+        expected3 = [-np.cos(time), 8 * np.sin(2 * time)]
+        expected4 = [np.sin(time), 16 * np.cos(2 * time)]
+        np.testing.assert_allclose(derivatives[3], expected3, rtol=0, atol=1e-3)
+        np.testing.assert_allclose(derivatives[4], expected4, rtol=0, atol=5e-2)
+    outside = reference.evaluate_derivatives(5.0, np.empty((5, 2)))
+    np.testing.assert_array_equal(outside[1:], 0.0)  # held at the end, at rest
+
+
+def test_constant_and_callable_reference_derivatives():
+    constant = ConstantReference([0.2, -0.1]).evaluate_derivatives(3.0, np.empty((5, 2)))
+    np.testing.assert_array_equal(constant, [[0.2, -0.1]] + [[0.0, 0.0]] * 4)
+    sigmoid = SigmoidReference([1.0, -0.5])
+    callable_reference = CallableReference(lambda t: sigmoid.evaluate_into(t, np.empty((3, 2))), 2)
+    assert not callable_reference.exact_derivatives
+    approximate = callable_reference.evaluate_derivatives(0.9, np.empty((5, 2)))
+    exact = sigmoid.evaluate_derivatives(0.9, np.empty((5, 2)))
+    np.testing.assert_array_equal(approximate[:3], exact[:3])
+    # central differences of qd'' with h = 1e-3: error ~h²/6 |qd⁽⁵⁾| < 1e-6
+    np.testing.assert_allclose(approximate[3:], exact[3:], rtol=0, atol=1e-6)

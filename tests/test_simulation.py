@@ -22,6 +22,7 @@ from flexobs.simulation.integrator import (
     DAMPED_RATIO,
     EXPLICIT_BUDGET,
     METHODS,
+    STABILITY_STEP,
     choose_method,
     spectrum_summary,
 )
@@ -152,9 +153,11 @@ def test_the_chosen_method_matches_a_tight_reference_run(case, ur5):
         _, observer, controller, x0, x_hat0 = example1_setup(10.0)
         t_final = 3.0
     default = simulate(observer, controller, t_final, x0, x_hat0)
+    # the reference run shares neither the method choice nor the tabulated time terms
     tight = simulate(
-        observer, controller, t_final, x0, x_hat0, method="Radau", rtol=1e-11, atol=1e-13
-    )
+        observer, controller, t_final, x0, x_hat0,
+        method="Radau", rtol=1e-11, atol=1e-13, tabulate=False,
+    )  # fmt: skip
     scale = max(1.0, float(np.max(np.abs(tight.x[-1]))), float(np.max(np.abs(tight.x_hat[-1]))))
     # rtol 1e-8 per step, accumulated over some 1e3-1e4 steps of a stable loop: 1e-6 relative
     # (100 rtol) bounds the global error; a wrong method or Jacobian errs by far more.
@@ -289,6 +292,16 @@ def test_both_call_forms_give_the_same_run():
         simulate(robot, observer, controller, 0.5, x0, x_hat0, plant=robot)
 
 
+def test_auto_records_the_step_cap_it_chose():
+    robot, observer, controller, x0, x_hat0 = example1_setup(10.0)
+    result = simulate(observer, controller, 0.2, x0, x_hat0)
+    assert result.stats["method"] == "DOP853"
+    loop = ClosedLoop(robot, observer, controller)
+    spectral_radius, _ = spectrum_summary(loop, _initial_ode_state(observer, x0, x_hat0))
+    assert result.settings["max_step"] == pytest.approx(STABILITY_STEP / spectral_radius)
+    assert "capped" in result.stats["method_reason"]
+
+
 def test_a_plant_other_than_the_observers_model(pendulum):
     robot, observer, controller, x0, x_hat0 = example1_setup(10.0)
     softer = flexobs.ElasticRobot(robot.model, stiffness=80.0, rotor_inertia=0.02)
@@ -297,3 +310,47 @@ def test_a_plant_other_than_the_observers_model(pendulum):
     assert other.robot_fingerprint == softer.fingerprint() != same.robot_fingerprint
     # a 20 % softer spring moves the arm differently within half a second
     assert np.max(np.abs(other.x[-1] - same.x[-1])) > 1e-4
+
+
+def test_tracking_torque_is_feedforward_minus_gains_times_errors(puma):
+    """u = ud - G (q1 - qd, q1' - qd', q2 - q2d, q2' - q2d'), from desired() and feedforward()."""
+    rng = np.random.default_rng(5)
+    reference = SigmoidReference([0.0, 1.0, 1.0, 0.5, 0.0, 0.0])
+    controller = TrackingController(puma, reference)
+    n = puma.nv
+    for t in (0.0, 0.6, 2.5):
+        x = rng.normal(size=4 * n)
+        u = controller.torque(t, x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :], np.empty(n))
+        desired = controller.desired(t).copy()
+        qd = reference.evaluate(t)
+        feedforward = controller.feedforward(t, np.empty(n))
+        errors = np.stack(
+            [x[:n] - qd[0], x[n : 2 * n] - qd[1], x[2 * n : 3 * n] - desired[0],
+             x[3 * n :] - desired[1]]
+        )  # fmt: skip
+        expected = feedforward - np.sum(controller.gains.T * errors, axis=0)
+        # |G| ~ 1e3 times O(1) errors: rounding ~1e-12 relative
+        np.testing.assert_allclose(u, expected, rtol=0, atol=1e-10 * np.max(np.abs(expected)))
+        # ud = B3 q2d'' + τd, the flatness input
+        tau = controller.torque_derivatives(t)
+        np.testing.assert_allclose(
+            feedforward, puma.rotor_inertia * desired[2] + tau[0], rtol=0, atol=1e-9
+        )
+
+
+@pytest.mark.parametrize("feedback", ["state", "estimate"])
+def test_tabulated_time_terms_match_the_exact_ones(puma, feedback):
+    rng = np.random.default_rng(3)
+    reference = SigmoidReference([0.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+    observer = Observer(puma, ObserverGains.example2(1), reference)
+    controller = TrackingController(puma, reference)
+    exact = ClosedLoop(puma, observer, controller, feedback)
+    tabulated = ClosedLoop(puma, observer, controller, feedback, tabulate_until=4.0)
+    s = 0.3 * rng.normal(size=8 * puma.nv)
+    for t in rng.uniform(0.0, 4.0, 25):
+        a, b = tabulated(float(t), s).copy(), exact(float(t), s).copy()
+        # the table keeps windows whose Chebyshev tail is below 1e-12 of the block's scale
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * np.max(np.abs(b)))
+    assert tabulated.table.exact_windows == 0  # the smooth sigmoid is tabulated everywhere
+    # outside the span the exact terms are used
+    np.testing.assert_array_equal(tabulated(4.5, s), exact(4.5, s))

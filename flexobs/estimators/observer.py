@@ -89,7 +89,10 @@ class Observer:
             z[6 * n : 7 * n],
         )
         self._z_inputs = z[: 7 * n]
-        self._flat_shape, self._joint_shape = (4 * n,), (n,)
+        self._flat_shape = (4 * n,)
+        self._xi2 = slice(n, 2 * n)
+        self._reference_into = self.reference.evaluate_into
+        self._signature = ((4 * n,), (n,), (n,), (n,)) + (_FLOAT,) * 4
         self._reference_slot = z[7 * n :].reshape(3, n)
         w = self._w
         self._w_xi_dot, self._w_velocity, self._w_torque = w[: 4 * n], w[4 * n : 5 * n], w[5 * n :]
@@ -162,32 +165,36 @@ class Observer:
         n = self.n
         if not (type(t) is float and math.isfinite(t)):
             t = as_number(t, "t", " [s]")
-        # Fast path: flat float64 arrays of the right sizes (float64 is a singleton dtype);
-        # anything else takes the full per-argument checks.
-        flat, joints = self._flat_shape, self._joint_shape
-        if not (
-            type(xi) is np.ndarray
-            and type(y1) is np.ndarray
-            and type(y2) is np.ndarray
-            and type(u) is np.ndarray
-            and xi.shape == flat
-            and y1.shape == joints
-            and y2.shape == joints
-            and u.shape == joints
-            and xi.dtype is _FLOAT
-            and y1.dtype is _FLOAT
-            and y2.dtype is _FLOAT
-            and u.dtype is _FLOAT
-        ):
+        # Fast path: float64 ndarrays of the right shapes, recognised by one tuple comparison
+        # (float64 is a singleton dtype); anything else takes the per-argument checks.
+        try:
+            fast = (
+                xi.shape,
+                y1.shape,
+                y2.shape,
+                u.shape,
+                xi.dtype,
+                y1.dtype,
+                y2.dtype,
+                u.dtype,
+            ) == self._signature and type(xi) is type(y1) is type(y2) is type(u) is np.ndarray
+        except AttributeError:  # not arrays
+            fast = False
+        if not fast:
             xi, y1, y2, u = self._checked_inputs(xi, y1, y2, u)
         if out is None:
             out = np.empty(4 * n)
-        elif not (type(out) is np.ndarray and out.shape == flat and out.dtype is _FLOAT):
+        elif not (
+            type(out) is np.ndarray and out.shape == self._flat_shape and out.dtype is _FLOAT
+        ):
             raise ShapeError(f"out has shape {np.shape(out)}, expected ({4 * n},) of float64")
-        self._load(xi, y1, y2, u)
+        self._z_xi[:] = xi
+        self._z_y1[:] = y1
+        self._z_y2[:] = y2
+        self._z_u[:] = u
         inputs = self._z_inputs
         # z·z is finite exactly when every entry is, unless it overflows: then decide per entry.
-        if not math.isfinite(np.dot(inputs, inputs)):
+        if not math.isfinite(inputs.dot(inputs)):
             self._checked_inputs(xi, y1, y2, u)
         return self._finish(t, y1, out)
 
@@ -204,24 +211,20 @@ class Observer:
             as_vector(u, n, "u"),
         )
 
-    def _load(self, xi, y1, y2, u) -> None:
-        self._z_xi[:] = xi
-        self._z_y1[:] = y1
-        self._z_y2[:] = y2
-        self._z_u[:] = u
-
     def _finish(self, t, y1, out: np.ndarray) -> np.ndarray:
-        self.reference.evaluate_into(t, self._reference_slot)  # straight into z, no copy
+        self._reference_into(t, self._reference_slot)  # straight into z, no copy
         np.dot(self._affine, self._z, out=self._w)
         out[:] = self._w_xi_dot
         # (10.2): the only nonlinear term, one ABA call
-        xi2_dot = out[self.n : 2 * self.n]
-        xi2_dot += pin.aba(self._model, self._data, y1, self._w_velocity, self._w_torque)
+        out[self._xi2] += pin.aba(self._model, self._data, y1, self._w_velocity, self._w_torque)
         return out
 
     def derivative_unchecked(self, t, xi, y1, y2, u, out: np.ndarray) -> np.ndarray:
         """:meth:`derivative` without input checks: flat float arrays of the right sizes only."""
-        self._load(xi, y1, y2, u)
+        self._z_xi[:] = xi
+        self._z_y1[:] = y1
+        self._z_y2[:] = y2
+        self._z_u[:] = u
         return self._finish(t, y1, out)
 
     def derivative_jacobian(self, t: float, xi, y1, y2, u) -> np.ndarray:

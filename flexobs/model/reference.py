@@ -142,14 +142,18 @@ class SigmoidReference(Reference):
         self._has_offset = bool(np.any(self.offset))
         self._coefficients = np.zeros((5, 1))
         self._coefficients_flat = self._coefficients.reshape(-1)
+        self._coefficients3 = self._coefficients[:3]  # views made once: slicing costs time
 
     exact_derivatives = True
 
     def _fill(self, t: float, out: np.ndarray) -> None:
         s = math.tanh(0.5 * t)
         ds = 0.5 * (1.0 - s * s)  # d/dt tanh(t/2)
-        self._coefficients_flat[:3] = (s, ds, -s * ds)  # d/dt ds = -s ds
-        np.multiply(self._coefficients[:3], self.amplitude, out=out)
+        c = self._coefficients_flat
+        c[0] = s
+        c[1] = ds
+        c[2] = -s * ds  # d/dt ds = -s ds
+        np.multiply(self._coefficients3, self.amplitude, out=out)
         if self._has_offset:
             out[0] += self.offset
 

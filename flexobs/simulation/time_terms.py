@@ -27,7 +27,7 @@ __all__ = ["TimeTable", "DEGREE", "TAIL_TOLERANCE", "WINDOW"]
 #: Chebyshev degree per window.
 DEGREE = 24
 #: Window length [s].
-WINDOW = 0.05
+WINDOW = 0.25
 #: Largest size of the three highest coefficients, relative to their block's scale, for a window
 #: to be tabulated.
 TAIL_TOLERANCE = 1e-12
