@@ -11,6 +11,7 @@ the coordinates of Figs. 1-3.
 
 from __future__ import annotations
 
+import inspect
 import sys
 import time
 from collections.abc import Callable
@@ -505,6 +506,10 @@ def _simulate(
             result,
         )
     return result
+
+
+# help() and IDEs show the new call form; the 0.1 form is described in the docstring
+simulate.__signature__ = inspect.signature(_simulate)
 
 
 def _build_result(robot, observer, loop, t, states, status, message) -> SimulationResult:

@@ -1,35 +1,56 @@
 """Which :func:`scipy.integrate.solve_ivp` method suits a closed loop: the ``method="auto"`` rule.
 
-The rule (measurements below)
------------------------------
+The rule
+--------
 The eigenvalues λ of the closed-loop Jacobian at t = 0 (plant with its controller, and the
-observer's error dynamics) are computed once (one dense eigenvalue problem of size 8 n). Let
-ρ = max |λ| and ω = max |λ| over the oscillatory eigenvalues (|Im λ| ≥ |Re λ|, the elastic
-modes, which the joints do not damp).
+observer's error dynamics; one dense eigenvalue problem of size 8 n) give ρ = max |λ| and
+ω = max |λ| over the oscillatory eigenvalues (|Im λ| ≥ |Re λ|: the elastic modes, which
+nothing in model (1) damps).
 
-* An explicit method's steps are bounded by its stability region, |h λ| ≲ 3.3 for DOP853 at
-  12 evaluations per step, so it costs about 3.6 ρ t_final evaluations or fewer where accuracy
-  asks for more. An oscillation that is excited must be followed by any method, implicit or
-  not, so the fast oscillatory modes cost an implicit method just as much.
-* So: DOP853 unless the stiffness comes from fast *damped* modes (large observer gains, fast
-  controller poles), that is unless ρ t_final > :data:`EXPLICIT_BUDGET` **and**
-  ρ > :data:`DAMPED_RATIO` ω; then Radau (L-stable, analytical Jacobian), which steps over
-  decayed modes.
+* An explicit method's step is bounded by its stability region, h ρ ≲ 5 for DOP853 at 12
+  evaluations per step, so it costs about 2.4 ρ t_final evaluations, or more where accuracy
+  asks. An oscillation that is excited must be followed by any method, implicit or not, so fast
+  *oscillatory* modes cost an implicit method as much, plus its factorisations.
+* So: Radau (L-stable, with the analytical Jacobian) only when the stiffness comes from fast
+  *damped* modes (large observer gains, fast controller poles), that is when
+  ρ t_final > :data:`EXPLICIT_BUDGET` and ρ > :data:`DAMPED_RATIO` ω; DOP853 otherwise, its
+  step capped at :data:`STABILITY_STEP` / ρ: at the stability boundary its step controller
+  alternates accepted and rejected steps, which wastes evaluations and accuracy.
 
-Measurements behind the rule (solve_ivp, rtol 1e-8, atol 1e-10, two shared cores; the rhs
-evaluation counts are properties of the problem, the times of this machine):
+Measurements behind it
+----------------------
+solve_ivp, rtol 1e-8, atol 1e-10; counts are properties of the problem, times of two shared
+cores (other jobs running: a factor 1.5 either way), so compare within a row.
 
-=================================  ========  =======  ============  ============  ==========
-run                                ρ [1/s]   ω [1/s]  DOP853        Radau         LSODA
-=================================  ========  =======  ============  ============  ==========
-UR5, 5 s (K 1000, B3 0.5)          see       bench    0.72 s, 14.5k 10.2 s, 130k  1.2 s, 18k
-PUMA 560, Example 2 case 1, 10 s   see       bench    7.5 s, 166k   7.6 s, 112k   7.2 s, 160k
-=================================  ========  =======  ============  ============  ==========
+With the 0.1 right-hand side (39 µs a call on the PUMA), evaluations and time:
 
-(these first two rows were timed with the 0.1 right-hand side, 39 µs a call on the PUMA; the
-cheaper right-hand side of :class:`~flexobs.simulation.closed_loop.ClosedLoop` favours the
-explicit methods further, since their cost is almost all right-hand-side calls while Radau
-adds LU factorisations and Newton iterations).
+==================================  ===================  ==================  =================
+run                                 DOP853               Radau               LSODA
+==================================  ===================  ==================  =================
+UR5, 5 s (ρ 256, ω 256 1/s)         14.5k, 0.7 s         130k, 10.2 s        17.8k, 1.2 s
+PUMA Example 2, 10 s (ρ = ω 5064)   166k, 7.5 s          112k, 8.5 s         160k, 7.2 s
+==================================  ===================  ==================  =================
+
+With the present right-hand side (about 11 µs, tabulated time terms):
+
+==================================  ===================  ==================  =================
+run                                 DOP853               Radau               LSODA
+==================================  ===================  ==================  =================
+PUMA Example 2, 10 s                179k; capped 130k,   111k, 6.3-7.9 s     160k, 7.8-9.2 s
+                                    2.8 s
+Example 1, P1 = 1, 10 s (ρ 100)     10.4k, 0.45 s        13.0k, 0.9 s        3.3k, 0.4 s
+pendulum, k1 = 1e5, 2 s (ρ 1e5,     376k, 13 s           10.3k, 0.7 s        2.2k, 0.1 s
+ω 72)
+pendulum, K = 1e7, 1 s (ρ = ω       280k, 6.9 s          692k, 42 s          128k, 4.1 s
+2.3e4)
+PUMA open loop on the reference,    36k, 0.85 s          2.0k, 0.17 s        35k, 1.6 s
+2 s (modes never excited)
+==================================  ===================  ==================  =================
+
+On 2 s of Example 2, the step cap h ρ ≤ c against the uncapped run: c = 3, 4, 5, 5.5, 6, 6.5 take
+42.5k, 34.5k, 29.7k, 29.2k, 29.2k, 35.3k evaluations (uncapped 41.6k), and the final state
+differs from an rtol 1e-11 run by 7e-11 up to c = 5.5, 1.5e-10 at 6, 2.1e-8 uncapped.
+The last row is the rule's blind spot: it cannot know that the fast modes will stay unexcited.
 """
 
 from __future__ import annotations
@@ -52,8 +73,8 @@ __all__ = [
 METHODS = ("RK23", "RK45", "DOP853", "Radau", "BDF", "LSODA")
 #: Those that take the analytical Jacobian.
 IMPLICIT_METHODS = ("Radau", "BDF", "LSODA")
-#: ρ t_final below which an explicit method is used whatever the spectrum: about 3.6 ρ t_final
-#: DOP853 evaluations, a few seconds at most.
+#: ρ t_final below which an explicit method is used whatever the spectrum: about 2.4 ρ t_final
+#: = 48k DOP853 evaluations at most, under a second.
 EXPLICIT_BUDGET = 2.0e4
 #: h ρ below which DOP853 is kept, inside its stability boundary: at the boundary its step
 #: controller alternates accepted and rejected steps, which costs evaluations and accuracy.
