@@ -234,6 +234,22 @@ def test_info_gives_units_per_joint_type(capsys):
     assert " prismatic " in finger[0]
 
 
+def test_info_without_elastic_parameters_lists_the_joints_to_give_them_for(capsys, tmp_path):
+    assert main(["info", "panda"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("robot 'panda': 8 joints, no elastic parameters given (add ")
+    panda = flexobs.models.load("panda", 1.0, 1.0)
+    assert [line.split()[0] for line in lines[2:]] == list(panda.joint_names)
+    assert [line.split()[1] for line in lines[2:]] == list(panda.joint_types)
+    assert lines[-1].endswith("[m, N/m, kg]") and lines[2].endswith("[rad, N·m/rad, kg·m²]")
+    urdf = tmp_path / "arm.urdf"  # a URDF file without its .elastic.toml: the same
+    urdf.write_text(flexobs.models.bundled_urdf("puma560").read_text())
+    assert main(["info", str(urdf)]) == 0
+    assert capsys.readouterr().out.startswith(f"robot {str(urdf)!r}: 6 joints, no elastic")
+    assert main(["info", "puma560"]) == 0  # a bundled model has its parameters
+    assert "no elastic parameters" not in capsys.readouterr().out
+
+
 def test_info_reads_an_elastic_parameters_file(capsys, tmp_path):
     robot = flexobs.models.load("ur5", 1.0, 1.0)
     file = tmp_path / "ur5.elastic.toml"
@@ -264,9 +280,12 @@ def test_an_unknown_robot_lists_the_names(capsys):
 
 def test_robots_lists_every_name(capsys):
     assert main(["robots"]) == 0
-    listed = [line.split()[0] for line in capsys.readouterr().out.splitlines()
-              if line.startswith("  ")]  # fmt: skip
-    assert listed == flexobs.models.robot_names()
+    rows = [line.split(maxsplit=1) for line in capsys.readouterr().out.splitlines()
+            if line.startswith("  ")]  # fmt: skip
+    assert [name for name, _ in rows] == flexobs.models.robot_names()
+    counts = dict(rows)
+    assert counts["elastic_pendulum"] == "1 joint: 1 revolute"
+    assert counts["panda"] == "8 joints: 7 revolute, 1 prismatic"
 
 
 # ------------------------------------------------------------------------------ gains files

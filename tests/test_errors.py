@@ -487,8 +487,8 @@ def bad_inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[list
             "gives no stiffness for joints ['joint1']",
         ),
         "no stiffness": (
-            [str(pendulum_copy(no_parameters, None))],
-            "no stiffness and no rotor_inertia given",
+            [str(pendulum_copy(no_parameters, None)), "--rotor-inertia", "0.1"],
+            "no stiffness given for",
         ),
         "stiffness for two joints of six": (
             ["ur5", "--stiffness", "1", "2", "--rotor-inertia", "1"],

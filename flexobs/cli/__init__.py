@@ -12,6 +12,7 @@ range) are refused the same way while the arguments are parsed, before any work 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from ..errors import FlexobsError
@@ -60,6 +61,9 @@ def main(argv: list[str] | None = None) -> int:
     except FlexobsError as exc:
         _error(args, exc)
         return 2
+    except BrokenPipeError:  # the reader of stdout went away (``flexobs robots | head``)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except OSError as exc:  # a file that cannot be read or written, found only when it is
         _error(args, exc)
         return 2
