@@ -148,8 +148,8 @@ def add_simulate_parser(subparsers) -> argparse.ArgumentParser:
         nargs="+",
         metavar="E",
         help=f"start the observer with its link and motor velocity estimates off by E, "
-        f"{per_joint} [rad/s or m/s] (default: the estimate starts from the measurements, "
-        "at rest)",
+        f"{per_joint} [rad/s or m/s] (default 0: the estimate starts from the measured "
+        "positions with zero velocities, which is exact for a robot starting at rest)",
     )
     run = parser.add_argument_group("run")
     run.add_argument(
