@@ -193,13 +193,22 @@ def test_cli_replays_a_saved_run_without_robot_options(saved_runs, tmp_path, nam
 def test_simplified_meshes_draw_the_same_silhouette(saved_runs, tmp_path):
     """The Panda drawn with every triangle and with the default budget covers the same pixels."""
     result = flexobs.load_result(saved_runs["panda"])
+    # held at its last pose, so that both screenshots show the same picture whenever taken
+    held = {key: np.repeat(getattr(result, key)[-1:], len(result.t), axis=0)
+            for key in ("x", "x_hat", "xi", "reference", "u")}  # fmt: skip
+    result = flexobs.SimulationResult(**{**result.__dict__, **held})
     counts = []
     for label, budget in (("full", None), ("simplified", 3000)):
-        page = replay(result, html=tmp_path / f"{label}.html", quiet=True, max_triangles=budget)
+        # velocity bars too short to see: the robot's own surfaces make the count
+        page = replay(
+            result, html=tmp_path / f"{label}.html", quiet=True, max_triangles=budget,
+            velocity_scale=1e-6,
+        )  # fmt: skip
         png = tmp_path / f"{label}.png"
         screenshot(page.html_path.as_uri(), png, tmp_path / f"profile_{label}", offline=True)
         counts.append(assert_robot_and_ghost_drawn(png, robot_pixels=10000)[0])
     full, simplified = counts
-    # 2 %: the simplified surfaces move by well under a pixel at this size, but shading at the
-    # silhouette (where the colour test counts a pixel or not) shifts a little
+    # 2 %: the simplified surfaces move by well under a pixel at this size, but the shading at
+    # the silhouette (where the colour test counts a pixel or not) shifts a little; measured:
+    # 13130 and 13175 pixels (0.3 %), the same to a few pixels from one run to the next
     assert simplified == pytest.approx(full, rel=0.02), counts

@@ -32,7 +32,7 @@ from .drawing import (
 from .geometry import fallback_shapes, joint_axes, joint_poses, load_shapes
 from .meshes import DEFAULT_MAX_TRIANGLES
 from .scene import RecordingWindow, ReplayScene, import_meshcat
-from .stage import ROOT, add_legend, bounding_box, set_stage
+from .stage import ROOT, add_legend, motion_points, set_stage
 
 __all__ = ["build_scene", "default_robot", "replay"]
 
@@ -237,7 +237,8 @@ def build_scene(
     poses = {
         estimate: joint_poses(model, data, track.of(estimate)[0]) for estimate in (False, True)
     }
-    lower, upper = bounding_box(shapes, poses[False])
+    points = motion_points(shapes, poses[False])
+    lower, upper = points.min(axis=0), points.max(axis=0)
     size = max(float(np.max(upper - lower)), 0.1)
     if velocity_scale is None:
         velocity_scale = default_velocity_scale(track.q1_dot, size)
@@ -266,7 +267,7 @@ def build_scene(
                 poses[estimate], frames, fps, velocity_scale, deflection_gain,
             )  # fmt: skip
 
-    set_stage(vis, lower, upper, poses[False], size)
+    set_stage(vis, points, poses[False], size)
     if legend:
         add_legend(
             vis, robot.name, (start, end), speed, velocity_scale, deflection_gain, error_gain,

@@ -11,15 +11,18 @@ import numpy as np
 from .drawing import color_word, nice_floor
 from .geometry import Y_TO_Z, translation
 
-__all__ = ["ROOT", "bounding_box", "set_stage", "add_legend"]
+__all__ = ["ROOT", "motion_points", "set_stage", "add_legend"]
 
 
 ROOT = "flexobs"  # the meshcat node everything of a replay is drawn under
 _FOV = 75.0  # meshcat's default camera, vertical field of view [deg]
+_LEGEND_HEIGHT = 0.2  # height of the legend panel at unit depth before the camera
+_LEGEND_TOP = _LEGEND_HEIGHT + 0.05  # its top edge above the view's bottom edge, same units
 
 
-def bounding_box(shapes, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World bounding box (lower, upper corners [m]) of the true robot over the animation.
+def motion_points(shapes, poses: np.ndarray) -> np.ndarray:
+    """Points (P, 3) [m] in the world that the true robot reaches over the animation: its joint
+    origins and the corners of its shapes' bounding boxes.
 
     ``poses`` (F, n, 4, 4) are the joint frames at every frame; at most 40 of them are sampled.
     """
@@ -34,12 +37,14 @@ def bounding_box(shapes, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             np.einsum("fij,cj->fci", frames[:, :3, :3], shape.corners).reshape(-1, 3)
             + np.repeat(frames[:, :3, 3], len(shape.corners), axis=0)
         )
-    points = np.vstack(points)
-    return points.min(axis=0), points.max(axis=0)
+    return np.vstack(points)
 
 
-def set_stage(vis, lower: np.ndarray, upper: np.ndarray, poses: np.ndarray, size: float) -> None:
-    """Light background, a floor under the robot, and a camera that frames the motion."""
+def set_stage(vis, points: np.ndarray, poses: np.ndarray, size: float) -> None:
+    """Light background, a floor under the robot, and a camera that frames the motion.
+
+    ``points`` (P, 3) are those of :func:`motion_points` [m], ``poses`` the joint frames.
+    """
     import meshcat.geometry as mg
 
     vis["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
@@ -47,14 +52,10 @@ def set_stage(vis, lower: np.ndarray, upper: np.ndarray, poses: np.ndarray, size
     vis["/Axes"].set_property("visible", False)
     vis["/Grid"].set_property("visible", False)
 
+    lower, upper = points.min(axis=0), points.max(axis=0)
     center = 0.5 * (lower + upper)
-    radius = max(0.5 * float(np.linalg.norm(upper - lower)), 0.05)
     direction = _view_direction(poses)
-    distance = 0.95 * radius / math.sin(math.radians(_FOV / 2))
-    # aim a little low, so that the robot sits above the legend at the bottom of the view
-    up = np.array([0.0, 0.0, 1.0]) - direction[2] * direction
-    up /= np.linalg.norm(up)
-    target = center - 0.1 * distance * math.tan(math.radians(_FOV / 2)) * up
+    target, distance = _frame_points(points, direction)
     floor = vis[ROOT]["floor"]
     floor.set_object(mg.Cylinder(0.002 * size, 1.5 * size), mg.MeshLambertMaterial(color=0xE4E4E4))
     floor_height = min(0.0, float(lower[2])) - 0.01 * size
@@ -66,6 +67,40 @@ def set_stage(vis, lower: np.ndarray, upper: np.ndarray, poses: np.ndarray, size
     vis["/Cameras/default/rotated/<object>"].set_property(
         "position", [float(offset[0]), float(offset[2]), float(-offset[1])]
     )
+
+
+def _frame_points(points: np.ndarray, direction: np.ndarray):
+    """Camera target (3,) [m] and distance [m] that show all ``points`` (P, 3) [m], the camera
+    looking back along ``direction`` (3,), a unit vector.
+
+    The points must fall inside the view, above the legend at its bottom, for a window at least
+    1.2 times as wide as it is high; the camera is brought as close as that allows.
+    """
+    half = math.tan(math.radians(_FOV / 2))  # half the view's height at unit depth
+    top, bottom, side = 0.92 * half, half - _LEGEND_TOP, 0.92 * 1.2 * half
+    up = np.array([0.0, 0.0, 1.0]) - direction[2] * direction  # the camera keeps z up
+    up /= np.linalg.norm(up)
+    right = np.cross(up, direction)
+    lower, upper = points.min(axis=0), points.max(axis=0)
+    center = 0.5 * (lower + upper)
+    corners = points - center
+    radius = max(0.5 * float(np.linalg.norm(upper - lower)), 0.05)
+    distance = 0.5 * radius / math.sin(math.radians(_FOV / 2))
+    for _ in range(200):
+        depth = distance - corners @ direction
+        if np.all(depth > 0.05 * distance):
+            vertical = corners @ up / depth
+            horizontal = np.abs(corners @ right / depth)
+            # moving camera and target by s along up moves every corner by about -s/distance
+            shift = 0.5 * (vertical.max() + vertical.min()) - 0.5 * (top - bottom)
+            if (
+                vertical.max() - shift <= top
+                and vertical.min() - shift >= -bottom
+                and horizontal.max() <= side
+            ):
+                return center + shift * distance * up, distance
+        distance *= 1.03
+    return center, distance
 
 
 def _view_direction(poses: np.ndarray) -> np.ndarray:
@@ -130,7 +165,7 @@ def add_legend(
         "time slider are under Open Controls > Animations",
     ]
     png, aspect = _legend_png(lines)
-    height = 0.2
+    height = _LEGEND_HEIGHT
     width = height * aspect
     half_height = math.tan(math.radians(_FOV / 2))
     texture = mg.ImageTexture(mg.PngImage(png))
