@@ -1,6 +1,6 @@
 """Replay a simulation in meshcat: the true robot and the observer's estimate, side by side.
 
-The scene shows, over the time span of a :class:`~flexobs.results.SimulationResult`,
+The scene shows, over the time span of a :class:`~flexobs.io.results.SimulationResult`,
 
 - the true robot at the link angles q1, solid, in one colour;
 - the estimate at x̂1 + qd (paper, (9)), a translucent ghost in another colour, drawn behind
@@ -14,18 +14,21 @@ The scene shows, over the time span of a :class:`~flexobs.results.SimulationResu
 - a legend with the colours and scales, fixed to the camera.
 
 Geometry comes from the URDF's visual (or collision) elements through Pinocchio, meshes
-resolved from the URDF's package paths; a joint without any gets a sphere and rods. The motion
+resolved from the URDF's package paths and simplified to a triangle budget (``max_triangles``,
+3000 per mesh by default) so that a mesh robot's page stays small; a joint without any gets a
+sphere and rods. Without a robot, the one a result was computed for is rebuilt from its
+description (``result.robot``). The motion
 is a meshcat ``Animation``, whose play/pause buttons, time slider and speed (``timeScale``) are
 in meshcat's "Open Controls > Animations" panel. A scene is either sent to meshcat's server on
 localhost (:meth:`ReplayScene.serve`) or written as one self-contained HTML page that opens
 offline (:meth:`ReplayScene.write_html`).
 
-The modules, in the order a scene is built: :mod:`.build` (the inputs checked, the result at
-the frame times, everything put together), :mod:`.geometry` (joint frames and the shapes of the
+The modules, in the order a scene is built: :mod:`.inputs` (the options and the result
+checked, the result at the frame times), :mod:`.geometry` (joint frames and the shapes of the
 links) with :mod:`.meshes` (mesh files found and simplified), :mod:`.drawing` (colours, the two
 bodies, velocity bars and gauges), :mod:`.stage` (camera, floor, legend), and :mod:`.scene`
-(the :class:`ReplayScene`, rendered offline or served by meshcat's server). The ``flexobs
-replay`` command is in :mod:`flexobs.cli`.
+(the :class:`ReplayScene`, rendered offline or served by meshcat's server), all put together by
+:mod:`.build`. The ``flexobs replay`` command is in :mod:`flexobs.cli`.
 
 meshcat is imported only when a scene is built, so ``import flexobs`` stays light.
 """
