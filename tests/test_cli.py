@@ -440,6 +440,24 @@ def test_a_result_of_an_in_memory_robot_needs_the_robot(capsys, tmp_path, pendul
     assert "--robot" in line and not page.exists()
 
 
+def test_a_named_robot_takes_the_values_the_result_stores(capsys, tmp_path, pendulum):
+    """--robot alone: K and B3 come from the result (before the URDF's own file)."""
+    robot = flexobs.ElasticRobot(pendulum.model, 150.0, 0.03, name="mine")  # file: 100, 0.02
+    result_file = _pendulum_result(robot).save(tmp_path / "mine.npz")
+    page = tmp_path / "page.html"
+    argv = ["replay", str(result_file), "--html", str(page), "--robot"]
+    assert main([*argv, "elastic_pendulum"]) == 0 and page.is_file()
+    capsys.readouterr()
+    page.unlink()
+    assert main([*argv, "elastic_pendulum", "--stiffness", "100"]) == 2  # given values win
+    assert "stiffness: 100 N·m/rad for this robot, 150 N·m/rad in" in one_line_error(
+        capsys, "replay"
+    )
+    assert main([*argv, "ur5"]) == 2  # six joints: the stored 1x1 K does not apply
+    assert "'ur5' comes without elastic parameters" in one_line_error(capsys, "replay")
+    assert not page.exists()
+
+
 def test_an_old_result_replays_with_the_values_given(capsys, tmp_path, pendulum):
     """A format-1 file of a bundled model rebuilds by name; its stiffness can be overridden."""
     path = _pendulum_result(pendulum).save(tmp_path / "new.npz")

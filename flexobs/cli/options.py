@@ -85,8 +85,8 @@ def add_robot_options(parser, *, positional: bool) -> None:
         )
     group = parser.add_argument_group(
         "elastic parameters",
-        "Values given here override those of --elastic-params, which override the "
-        "<stem>.elastic.toml beside a URDF and the values stored in a result file.",
+        "Values given here override those of --elastic-params; replay then takes the "
+        "values stored in the result, and last the <stem>.elastic.toml beside a URDF.",
     )
     group.add_argument(
         "--stiffness",

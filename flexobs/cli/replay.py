@@ -23,7 +23,6 @@ from .options import (
     check_output_file,
     elastic_overrides,
     positive_number,
-    robot_from_options,
 )
 
 __all__ = ["add_replay_parser", "add_replay_options", "run_replay", "replay_results"]
@@ -106,23 +105,29 @@ def add_replay_parser(subparsers) -> argparse.ArgumentParser:
 def run_replay(args: argparse.Namespace) -> int:
     """Handler of ``flexobs replay``.
 
-    The robot is rebuilt from the result's description, unless ``--robot`` names it; the
-    elastic options given override the stored (or the robot's file's) values.
+    The robot is rebuilt from the result's description, unless ``--robot`` names it. Its
+    stiffness and rotor inertia come from ``--stiffness`` / ``--rotor-inertia``, else from
+    ``--elastic-params``, else from the result (when the named robot has as many joints),
+    else from the ``<stem>.elastic.toml`` beside its URDF.
     """
     if args.html is not None:
         check_output_file(args.html, "--html")
     result = SimulationResult.load(args.result_file)
     if args.robot is not None:
-        robot = robot_from_options(args, args.robot)
+        robot = _robot_named(args, result)
     else:
-        robot = _robot_of_result(args, result)
+        from ..model.registry import robot_from_description
+
+        stiffness, rotor_inertia = _elastic_values(args)
+        robot = robot_from_description(
+            result.robot, stiffness=stiffness, rotor_inertia=rotor_inertia
+        )
     return replay_results(args, [result], [robot], serve=args.replay or args.html is None)
 
 
-def _robot_of_result(args: argparse.Namespace, result: SimulationResult):
-    """The robot a result describes, with the command line's elastic values instead."""
+def _elastic_values(args: argparse.Namespace, stored: dict | None = None) -> tuple:
+    """(stiffness, rotor_inertia): the options, else ``--elastic-params``, else ``stored``."""
     from ..model.elastic_params import read_elastic_parameters
-    from ..model.registry import robot_from_description
 
     stiffness, rotor_inertia = elastic_overrides(args)
     if args.elastic_params is not None:
@@ -131,7 +136,22 @@ def _robot_of_result(args: argparse.Namespace, result: SimulationResult):
             stiffness = parameters.stiffness
         if rotor_inertia is None and parameters.rotor_inertia:
             rotor_inertia = parameters.rotor_inertia
-    return robot_from_description(result.robot, stiffness=stiffness, rotor_inertia=rotor_inertia)
+    if stored is not None:
+        stiffness = stored.get("stiffness") if stiffness is None else stiffness
+        rotor_inertia = stored.get("rotor_inertia") if rotor_inertia is None else rotor_inertia
+    return stiffness, rotor_inertia
+
+
+def _robot_named(args: argparse.Namespace, result: SimulationResult):
+    """The robot of ``--robot``, with the result's elastic values where none are given."""
+    from ..errors import ShapeError
+    from ..model.registry import load
+
+    try:
+        return load(args.robot, *_elastic_values(args, result.robot))
+    except ShapeError:
+        pass  # another number of joints: the result's values do not fit this robot
+    return load(args.robot, *_elastic_values(args))
 
 
 def replay_results(args: argparse.Namespace, results, robots=None, *, serve=None) -> int:

@@ -357,7 +357,7 @@ def robot_from_description(description: dict, *, stiffness=None, rotor_inertia=N
         raise ModelError(
             f"robot {name!r} was built from a pinocchio.Model in memory and cannot be rebuilt "
             "from its description; pass the robot (Python: robot=..., command line: --robot "
-            "NAME_OR_URDF with --stiffness and --rotor-inertia)"
+            "NAME_OR_URDF)"
         )
     if kind == "bundled":
         return _bundled(source["name"], stiffness, rotor_inertia)
