@@ -10,6 +10,8 @@ Against computations written here from the paper, each in another form than the 
 * observer (10) as residuals of its equations multiplied through, B1(y1) ξ2' = ... and
   B3 ξ4' = ..., with no inverse of B1 or B3 and the matrices of (17) in its general form;
 * model (1) as residuals, B1 q1'' + C1 q1' + K (q1 - q2) + h = 0 and B3 q2'' - K (q1 - q2) = u;
+* the same residuals for the closed loop's right-hand side, which assembles plant, controller
+  and observer its own way, in both feedback modes;
 * the error equation (12), at random states and, integrated beside the closed loop, along a
   simulated trajectory;
 * V0' = (18), with V0 of (13) differentiated numerically along the flow (no B1', no (12)).
@@ -21,6 +23,7 @@ Tolerances are written next to each comparison. Random draws come from
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
@@ -191,17 +194,28 @@ def test_coupled_robots_do_not_commute(coupled_robot: ElasticRobot) -> None:
 
 
 # ---------------------------------------------------------------------------------- (10)
-@EXAMPLES
-@given(seed=SEEDS)
-def test_observer_satisfies_10_multiplied_through(coupled_robot: ElasticRobot, seed: int) -> None:
-    robot = coupled_robot
-    n = robot.nv
-    m, observer, reference, t, state, xi, u = draw(robot, seed)
-    y1, y2 = state[:n], state[2 * n : 3 * n]
-    qd, qd_dot, qd_ddot = reference(t)
-    xi1, xi2, xi3, xi4 = xi.reshape(4, n)
-    d1, d2, d3, d4 = observer.derivative(t, xi, y1, y2, u).reshape(4, n)
+def residuals_10(robot, m, qd_all, xi, y1, y2, u, xi_dot, u_size=None) -> dict:
+    """Residuals of (10) multiplied through, over their rounding tolerance; label -> max ratio.
 
+    (10.1)  ξ1' - x̂2 - H11 e1 - H12 e3
+    (10.2)  B1(y1) ξ2' + C1(y1, v̂) v̂ + K (y1 - ξ3) + h(y1) + B1(y1) qd'' - H̃21 e1 - H̃22 e3
+    (10.3)  ξ3' - ξ4 - k2 e3 - H31 e1 - H32 e3
+    (10.4)  B3 ξ4' - K (y1 - ξ3) - u - B3 H̃41 e1 - B3 H̃42 e3
+    with e1 = y1 - qd - ξ1, e3 = y2 - ξ3, x̂2 = ξ2 + k1 e1, v̂ = x̂2 + qd',
+    H̃21 = H21 + k1 B1(y1) H11, H̃22 = H22 + k1 B1(y1) H12.
+
+    Rounding. The package expands e1 = y1 - qd - ξ1, e3 = y2 - ξ3 and y1 - ξ3 into their parts,
+    so each part rounds relative to its own size: |e1| -> |y1| + |qd| + |ξ1| etc. (10.2) comes
+    from ABA, backward stable in practice, so B1 ξ2' - τ is of the order eps times the sizes of
+    the terms, without cond(B1). Each tolerance is c eps times the sum of |coefficient| |part|
+    over the terms of its row, with c = 100 n (ten n-vector parts, rounding on both sides, and
+    a factor 10 for ABA's recursion). ``u_size`` [N·m] is the size of the terms u is made of
+    (default |u|).
+    """
+    n = robot.nv
+    qd, qd_dot, qd_ddot = qd_all
+    xi1, xi2, xi3, xi4 = xi.reshape(4, n)
+    d1, d2, d3, d4 = xi_dot.reshape(4, n)
     e1, e3 = y1 - qd - xi1, y2 - xi3
     x2_hat = xi2 + m["k1"] * e1  # (9)
     v_hat = x2_hat + qd_dot
@@ -217,14 +231,6 @@ def test_observer_satisfies_10_multiplied_through(coupled_robot: ElasticRobot, s
         d3 - xi4 - m["k2"] * e3 - m["H31"] @ e1 - m["H32"] @ e3,  # (10.3)
         B3 @ d4 - robot.K @ (y1 - xi3) - u - B3 @ m["H41t"] @ e1 - B3 @ m["H42t"] @ e3,  # (10.4)
     ]  # fmt: skip
-
-    # Rounding. The package expands e1 = y1 - qd - ξ1, e3 = y2 - ξ3 and y1 - ξ3 into their
-    # parts, so each part rounds relative to its own size: |e1| -> |y1| + |qd| + |ξ1| etc.
-    # (10.2) comes from ABA, backward stable in practice, so B1 ξ2' - τ is of the order eps
-    # times the sizes of the terms, without cond(B1). Each bound below is c eps times the sum
-    # of |coefficient| |part| over the terms of its row, with c = 100 n (ten n-vector parts,
-    # rounding on both sides, and a factor 10 for ABA's recursion); measured over 200 draws
-    # per robot: at most 1.4e-3 of it, while a K B3⁻¹ in place of B3⁻¹K exceeds it by > 1e8.
     a = np.abs
     e1_size, e3_size, spring_size = a(y1) + a(qd) + a(xi1), a(y2) + a(xi3), a(y1) + a(xi3)
     v_size = a(xi2) + m["k1"] * e1_size + a(qd_dot)
@@ -233,13 +239,56 @@ def test_observer_satisfies_10_multiplied_through(coupled_robot: ElasticRobot, s
         a(B1) @ a(d2) + 2 * a(C1) @ v_size + a(robot.K) @ spring_size + a(robot.h(y1))
         + a(B1) @ a(qd_ddot) + a(H21t) @ e1_size + a(H22t) @ e3_size,
         a(d3) + a(xi4) + m["k2"] * e3_size + a(m["H31"]) @ e1_size + a(m["H32"]) @ e3_size,
-        a(B3) @ a(d4) + a(robot.K) @ spring_size + a(u) + a(B3 @ m["H41t"]) @ e1_size
-        + a(B3 @ m["H42t"]) @ e3_size,
+        a(B3) @ a(d4) + a(robot.K) @ spring_size + (a(u) if u_size is None else u_size)
+        + a(B3 @ m["H41t"]) @ e1_size + a(B3 @ m["H42t"]) @ e3_size,
     ]  # fmt: skip
     labels = ("(10.1)", "(10.2)", "(10.3)", "(10.4)")
-    for label, residual, scale in zip(labels, residuals, scales, strict=True):
-        ratio = np.max(a(residual) / (100 * n * EPS * scale))
-        assert ratio <= 1.0, f"{label}: residual / tolerance = {ratio:.3g}"
+    return {
+        label: float(np.max(a(residual) / (100 * n * EPS * scale)))
+        for label, residual, scale in zip(labels, residuals, scales, strict=True)
+    }
+
+
+def residuals_1(robot: ElasticRobot, state, u, state_dot, u_size=None) -> dict:
+    """Residuals of model (1) over their rounding tolerance; label -> max ratio.
+
+    links:  B1(q1) q1'' + C1(q1, q1') q1' + K (q1 - q2) + h(q1)
+    rotors: B3 q2'' - K (q1 - q2) - u
+    and the kinematic rows q1' and q2', which must be copied exactly. As for (10): ABA's
+    residual is eps times the sizes of the terms (no cond(B1)); 100 n eps of the summed
+    magnitudes, the spring's parts q1 and q2 each at their own size.
+    """
+    n = robot.nv
+    q1, q1_dot, q2, q2_dot = state.reshape(4, n)
+    d = state_dot.reshape(4, n)
+    B1, C1, h = robot.B1(q1), robot.C1(q1, q1_dot), robot.h(q1)
+    spring = robot.K @ (q1 - q2)
+    links = B1 @ d[1] + C1 @ q1_dot + spring + h  # (1), links: = 0
+    rotors = robot.B3 @ d[3] - spring - u  # (1), rotors: = 0
+    a = np.abs
+    spring_size = a(robot.K) @ (a(q1) + a(q2))
+    link_scale = a(B1) @ a(d[1]) + 2 * a(C1) @ a(q1_dot) + spring_size + a(h)
+    rotor_scale = a(robot.B3) @ a(d[3]) + spring_size + (a(u) if u_size is None else u_size)
+    return {
+        "q1' copied": 0.0 if np.array_equal(d[0], q1_dot) else np.inf,
+        "links": float(np.max(a(links) / (100 * n * EPS * link_scale))),
+        "q2' copied": 0.0 if np.array_equal(d[2], q2_dot) else np.inf,
+        "rotors": float(np.max(a(rotors) / (100 * n * EPS * rotor_scale))),
+    }
+
+
+@EXAMPLES
+@given(seed=SEEDS)
+def test_observer_satisfies_10_multiplied_through(coupled_robot: ElasticRobot, seed: int) -> None:
+    robot = coupled_robot
+    n = robot.nv
+    m, observer, reference, t, state, xi, u = draw(robot, seed)
+    y1, y2 = state[:n], state[2 * n : 3 * n]
+    xi_dot = observer.derivative(t, xi, y1, y2, u)
+    ratios = residuals_10(robot, m, reference(t), xi, y1, y2, u, xi_dot)
+    # Measured over 200 draws per robot: at most 1.4e-3 of the tolerance, while a K B3⁻¹ in
+    # place of B3⁻¹K exceeds it by > 1e8.
+    assert max(ratios.values()) <= 1.0, ratios
 
 
 def test_literal_observer_agrees_with_coupled_elasticity(coupled_robot: ElasticRobot) -> None:
@@ -265,25 +314,62 @@ def test_literal_observer_agrees_with_coupled_elasticity(coupled_robot: ElasticR
 @given(seed=SEEDS)
 def test_plant_satisfies_model_1(coupled_robot: ElasticRobot, seed: int) -> None:
     robot = coupled_robot
-    n = robot.nv
     _, _, _, _, state, _, u = draw(robot, seed)
+    ratios = residuals_1(robot, state, u, robot.plant_derivative(state, u))
+    # Measured over 200 draws per robot: at most 6.3e-4 of the tolerance.
+    assert max(ratios.values()) <= 1.0, ratios
+
+
+# ---------------------------------------------------------------------------------- the loop
+@pytest.mark.parametrize("feedback", ["state", "estimate"])
+@EXAMPLES
+@given(seed=SEEDS)
+def test_closed_loop_is_model_1_and_observer_10(
+    coupled_robot: ElasticRobot, feedback: str, seed: int
+) -> None:
+    """ClosedLoop's right-hand side satisfies (1) and (10) with the controller's input.
+
+    The loop may assemble plant, controller, estimates (9) and observer its own way (into one
+    matrix); here the input is recomputed from a separate controller fed the true state or the
+    estimates (9) formed in this test, and the loop's s' is checked with the residuals above.
+    """
+    robot = coupled_robot
+    n = robot.nv
+    m, observer, reference, t, state, xi, _ = draw(robot, seed)
+    loop = ClosedLoop(robot, observer, TrackingController(robot, reference), feedback)
+    s = np.concatenate([state, xi])
+    s_dot = loop(t, s, np.empty(8 * n)).copy()
+    loop_input = loop.input(t, s).copy()
+
+    qd = reference(t)
     q1, q1_dot, q2, q2_dot = state.reshape(4, n)
-    d = robot.plant_derivative(state, u).reshape(4, n)
-    np.testing.assert_array_equal(d[0], q1_dot)  # copied, not computed
-    np.testing.assert_array_equal(d[2], q2_dot)
-    B1, C1, h = robot.B1(q1), robot.C1(q1, q1_dot), robot.h(q1)
-    spring = robot.K @ (q1 - q2)
-    links = B1 @ d[1] + C1 @ q1_dot + spring + h  # (1), links: = 0
-    rotors = robot.B3 @ d[3] - spring - u  # (1), rotors: = 0
-    # As for (10): ABA's residual is eps times the sizes of the terms (no cond(B1)); 100 n eps
-    # of the summed magnitudes, the spring's parts q1 and q2 each at their own size (measured
-    # over 200 draws per robot: at most 6.3e-4 of it).
+    xi1, xi2, xi3, xi4 = xi.reshape(4, n)
     a = np.abs
-    spring_size = a(robot.K) @ (a(q1) + a(q2))
-    link_scale = a(B1) @ a(d[1]) + 2 * a(C1) @ a(q1_dot) + spring_size + a(h)
-    rotor_scale = a(robot.B3) @ a(d[3]) + spring_size + a(u)
-    assert np.all(a(links) <= 100 * n * EPS * link_scale), np.max(a(links) / link_scale) / EPS
-    assert np.all(a(rotors) <= 100 * n * EPS * rotor_scale), np.max(a(rotors) / rotor_scale) / EPS
+    if feedback == "state":
+        fed = np.concatenate([q1, q1_dot, q2, q2_dot])
+        fed_size = a(fed)
+    else:  # (9): q̂1' = ξ2 + k1 (y1 - qd - ξ1) + qd', q̂2' = x̂4 = ξ4 + k2 (y2 - ξ3)
+        _, x_hat, _ = error_coordinates(m, qd, s, n)
+        fed = np.concatenate([q1, x_hat[1] + qd[1], q2, x_hat[3]])
+        fed_size = np.concatenate(
+            [a(q1), a(xi2) + m["k1"] * (a(q1) + a(qd[0]) + a(xi1)) + a(qd[1]), a(q2),
+             a(xi4) + m["k2"] * (a(q2) + a(xi3))]
+        )  # fmt: skip
+    controller = TrackingController(robot, reference)  # not the loop's instance
+    fed_parts = fed.reshape(4, n)
+    u = controller.torque(t, *fed_parts, np.empty(n)).copy()
+    # u = w(t) + (∂u/∂fed) fed: the loop may sum it in another order, so u rounds at eps times
+    # |w| + |∂u/∂fed| |parts of fed|; 100 n eps of that.
+    slope = controller.torque_jacobian(t)
+    u_size = a(u - slope @ fed) + a(slope) @ fed_size
+    assert np.all(a(loop_input - u) <= 100 * n * EPS * u_size), np.max(a(loop_input - u) / u_size)
+
+    plant = residuals_1(robot, state, u, s_dot[: 4 * n], u_size)
+    estimator = residuals_10(robot, m, qd, xi, q1, q2, u, s_dot[4 * n :], u_size)
+    # The tolerances of residuals_1 and residuals_10, with u's rounding in u_size; measured
+    # over 200 draws per robot and mode: at most 1.7e-3 of them (and of u's).
+    assert max(plant.values()) <= 1.0, plant
+    assert max(estimator.values()) <= 1.0, estimator
 
 
 # ---------------------------------------------------------------------------------- (12)
