@@ -253,9 +253,10 @@ def test_default_estimate_starts_at_the_measurements(pendulum):
     x0 = np.array([0.1, 0.2, 0.15, -0.3])  # (q1, q1', q2, q2')
     result = simulate(observer, controller, 0.05, x0, sample_time=0.01)
     qd, qd_dot = reference.evaluate(0.0)[:2]
-    # x̂1 = y1 - qd, x̂2 = 0 - qd', x̂3 = y2, x̂4 = 0 (error coordinates, exact arithmetic)
+    # x̂1 = y1 - qd, x̂2 = 0 - qd', x̂3 = y2, x̂4 = 0 (error coordinates). (9) as a matrix
+    # product sums k1 y1 - k1 qd - k1 ξ1 term by term: rounding ~k1 eps |y1| ≈ 1e-14, so 1e-13.
     np.testing.assert_allclose(
-        result.x_hat[0, :, 0], [0.1 - qd[0], -qd_dot[0], 0.15, 0.0], rtol=0, atol=1e-15
+        result.x_hat[0, :, 0], [0.1 - qd[0], -qd_dot[0], 0.15, 0.0], rtol=0, atol=1e-13
     )
     np.testing.assert_allclose(result.x[0, :, 0], [0.1 - qd[0], 0.2 - qd_dot[0], 0.15, -0.3])
     assert result.settings["x_hat0"] is None

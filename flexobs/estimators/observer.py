@@ -76,10 +76,11 @@ class Observer:
         self.n = n = robot.nv
         self._model = robot.model
         self._data = robot.model.createData()  # the observer's own, never shared
-        self._affine = self._affine_matrix()
+        self._affine, self._estimate = self._affine_matrices()
         self._z = np.zeros(10 * n)
+        self._z_estimate = np.zeros(10 * n)  # (ξ, y1, y2, 0, qd, qd', qd'') for (9)
+        self._estimate_reference = self._z_estimate[7 * n :].reshape(3, n)
         self._w = np.zeros(6 * n)
-        self._correction = np.zeros(n)
         # Views made once: slicing costs time on the hot path.
         z = self._z
         self._z_xi, self._z_y1, self._z_y2, self._z_u = (
@@ -98,8 +99,8 @@ class Observer:
         self._w_xi_dot, self._w_velocity, self._w_torque = w[: 4 * n], w[4 * n : 5 * n], w[5 * n :]
 
     # ------------------------------------------------------------------ affine structure
-    def _affine_matrix(self) -> np.ndarray:
-        """The (6n, 10n) matrix W with W z = (affine part of ξ', v̂, τ̂).
+    def _affine_matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """W (6n, 10n) with W z = (affine part of ξ', v̂, τ̂), and E (4n, 10n) with E z = x̂ (9).
 
         z = (ξ1, ξ2, ξ3, ξ4, y1, y2, u, qd, qd', qd'').
         """
@@ -116,6 +117,7 @@ class Observer:
         e1 = y1 - qd - xi1
         e3 = y2 - xi3
         x2_hat = xi2 + m.k1 * e1  # (9)
+        x4_hat = xi4 + m.k2 * e3  # (9)
         B3_inv = np.linalg.inv(self.robot.B3)  # constant and diagonal: inverted once
         rows = [
             x2_hat + m.H11 @ e1 + m.H12 @ e3,  # (10.1)
@@ -125,7 +127,8 @@ class Observer:
             x2_hat + qd_dot,  # v̂, the velocity in (10.2)
             -self.robot.K @ (y1 - xi3) + m.H21 @ e1 + m.H22 @ e3,  # τ̂, the torque in (10.2)
         ]
-        return np.ascontiguousarray(np.vstack(rows))
+        estimate = np.vstack([xi1, x2_hat, xi3, x4_hat])
+        return np.ascontiguousarray(np.vstack(rows)), np.ascontiguousarray(estimate)
 
     # ------------------------------------------------------------------ the hot path
     @property
@@ -136,6 +139,16 @@ class Observer:
         the last 2 n rows (velocity v̂ and torque τ̂ of (10.2)) added to the ξ2' rows.
         """
         view = self._affine.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def estimate_matrix(self) -> np.ndarray:
+        """E of ``x̂ = E z``, the estimates (9) in error coordinates, shape (4 n, 10 n), read-only.
+
+        z is that of :attr:`affine_matrix`; the columns of u are zero.
+        """
+        view = self._estimate.view()
         view.flags.writeable = False
         return view
 
@@ -263,26 +276,19 @@ class Observer:
         """The estimates (9), x̂ = (x̂1, x̂2, x̂3, x̂4), written into ``out`` of shape (4 n,).
 
         Error coordinates [rad, rad/s, rad, rad/s]; the estimated link velocity is
-        x̂2 + qd'. Unchecked flat float arrays, no allocation: for per-sample use.
+        x̂2 + qd'. Unchecked flat float arrays, no allocation: for per-sample use. The one
+        implementation of (9): :attr:`estimate_matrix` times (ξ, y1, y2, 0, qd, qd', qd'').
         """
         n = self.n
-        qd = self.reference.evaluate(t)[0]
-        out[:] = xi
-        x2_hat = out[n : 2 * n]
-        x4_hat = out[3 * n :]
-        # x̂2 = ξ2 + k1 (y1 - qd - ξ1), x̂4 = ξ4 + k2 (y2 - ξ3)   (9)
-        correction = self._correction
-        np.subtract(y1, qd, out=correction)
-        correction -= xi[:n]
-        correction *= self.matrices.k1
-        x2_hat += correction
-        np.subtract(y2, xi[2 * n : 3 * n], out=correction)
-        correction *= self.matrices.k2
-        x4_hat += correction
-        return out
+        z = self._z_estimate
+        z[: 4 * n] = xi
+        z[4 * n : 5 * n] = y1
+        z[5 * n : 6 * n] = y2
+        self._estimate_reference[...] = self.reference.evaluate(t)
+        return np.dot(self._estimate, z, out=out)
 
     def estimate_many(self, reference, xi, y1, y2) -> np.ndarray:
-        """Estimates (9) along a trajectory.
+        """Estimates (9) along a trajectory, with :attr:`estimate_matrix`.
 
         Parameters
         ----------
@@ -297,10 +303,14 @@ class Observer:
         -------
         numpy.ndarray, shape (N, 4, n)
         """
-        x_hat = np.array(xi, dtype=float, copy=True)
-        x_hat[:, 1] += self.matrices.k1 * (y1 - reference[:, 0] - xi[:, 0])
-        x_hat[:, 3] += self.matrices.k2 * (y2 - xi[:, 2])
-        return x_hat
+        n = self.n
+        samples = np.shape(xi)[0]
+        z = np.zeros((samples, 10 * n))
+        z[:, : 4 * n] = np.reshape(xi, (samples, 4 * n))
+        z[:, 4 * n : 5 * n] = y1
+        z[:, 5 * n : 6 * n] = y2
+        z[:, 7 * n :] = np.reshape(reference, (samples, 3 * n))
+        return (z @ self._estimate.T).reshape(samples, 4, n)
 
     def link_velocity(self, t: float, xi, y1, y2) -> np.ndarray:
         """Estimated link velocities x̂2 + qd', shape (n,) [rad/s]."""

@@ -75,8 +75,6 @@ class ClosedLoop:
         self.u = np.zeros(n)
         self._x_hat = np.zeros(4 * n)
         self._inputs = np.zeros(4 * n)
-        self._k1 = observer.matrices.k1
-        self._k2 = observer.matrices.k2
         self._model = robot.model
         self._plant_data = robot.model.createData()
         self._observer_model = observer.robot.model
@@ -106,15 +104,15 @@ class ClosedLoop:
         """(4 n, 12 n): what the controller is fed, as a matrix on z = (s, w, qd, qd', qd'')."""
         n = self.n
         E = np.eye(12 * n)
-        q1, q1_dot, q2, q2_dot, xi1, xi2, xi3, xi4, _, qd, qd_dot, _ = (
-            E[i * n : (i + 1) * n] for i in range(12)
-        )
+        q1, q1_dot, q2, q2_dot = (E[i * n : (i + 1) * n] for i in range(4))
         if self.feedback == "state":
             return np.vstack([q1, q1_dot, q2, q2_dot])
-        # (9): q̂1' = x̂2 + qd' = ξ2 + k1 (y1 - qd - ξ1) + qd',  x̂4 = ξ4 + k2 (y2 - ξ3)
-        link_velocity = xi2 + self._k1 * (q1 - qd - xi1) + qd_dot
-        motor_velocity = xi4 + self._k2 * (q2 - xi3)
-        return np.vstack([q1, link_velocity, q2, motor_velocity])
+        # the estimates (9) from the observer's own matrix, on (ξ, y1 = q1, y2 = q2, u, qd, ...)
+        # with u's columns zero: q̂1' = x̂2 + qd', q̂2' = x̂4
+        observer_inputs = np.vstack([E[4 * n : 8 * n], q1, q2, np.zeros((n, 12 * n)), E[9 * n :]])
+        x_hat = self.observer.estimate_matrix @ observer_inputs
+        qd_dot = E[10 * n : 11 * n]
+        return np.vstack([q1, x_hat[n : 2 * n] + qd_dot, q2, x_hat[3 * n :]])
 
     def _input_matrix(self, gain: np.ndarray) -> np.ndarray:
         """(n, 12 n): u = w - G (controller inputs)."""
