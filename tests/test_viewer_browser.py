@@ -185,7 +185,8 @@ def test_cli_replays_a_saved_run_without_robot_options(saved_runs, tmp_path, nam
     page = tmp_path / "page.html"
     png = tmp_path / f"{name}.png"
     screenshot(page.as_uri(), png, tmp_path / "profile", offline=True)
-    # the arm fills a good part of the 800 x 600 view: some 20000 to 40000 of its pixels
+    # the arm fills a good part of the 800 x 600 view: 15400 (UR5) and 12600 (Panda) pixels of
+    # its colour, the ghost 5200 and 1500
     assert_robot_and_ghost_drawn(png, robot_pixels=10000)
 
 
