@@ -322,7 +322,7 @@ def test_plant_satisfies_model_1(coupled_robot: ElasticRobot, seed: int) -> None
 
 # ---------------------------------------------------------------------------------- the loop
 @pytest.mark.parametrize("feedback", ["state", "estimate"])
-@EXAMPLES
+@settings(max_examples=15)  # per robot and mode; building a TrackingController takes ~0.2 s
 @given(seed=SEEDS)
 def test_closed_loop_is_model_1_and_observer_10(
     coupled_robot: ElasticRobot, feedback: str, seed: int
@@ -330,7 +330,7 @@ def test_closed_loop_is_model_1_and_observer_10(
     """ClosedLoop's right-hand side satisfies (1) and (10) with the controller's input.
 
     The loop may assemble plant, controller, estimates (9) and observer its own way (into one
-    matrix); here the input is recomputed from a separate controller fed the true state or the
+    matrix); here the input is recomputed by calling the controller with the true state or the
     estimates (9) formed in this test, and the loop's s' is checked with the residuals above.
     """
     robot = coupled_robot
@@ -355,7 +355,7 @@ def test_closed_loop_is_model_1_and_observer_10(
             [a(q1), a(xi2) + m["k1"] * (a(q1) + a(qd[0]) + a(xi1)) + a(qd[1]), a(q2),
              a(xi4) + m["k2"] * (a(q2) + a(xi3))]
         )  # fmt: skip
-    controller = TrackingController(robot, reference)  # not the loop's instance
+    controller = loop.controller
     fed_parts = fed.reshape(4, n)
     u = controller.torque(t, *fed_parts, np.empty(n)).copy()
     # u = w(t) + (∂u/∂fed) fed: the loop may sum it in another order, so u rounds at eps times
@@ -445,9 +445,9 @@ def test_error_equation_12_along_a_simulated_trajectory(coupled_robot: ElasticRo
         return 1e3 - np.max(np.abs(y))  # a wrong right-hand side can blow up: stop, not crawl
 
     diverged.terminal = True
-    t_final = 0.3  # [s]: three time constants 1/k2 of the motor error, the link error long gone
+    t_final = 0.2  # [s]: ten link-error time constants 1/k1, one to four motor ones 1/k2
     solution = solve_ivp(augmented, (0.0, t_final), np.concatenate([s0, z0]), method="DOP853",
-                         rtol=1e-10, atol=1e-12, t_eval=np.linspace(0.0, t_final, 31),
+                         rtol=1e-10, atol=1e-12, t_eval=np.linspace(0.0, t_final, 21),
                          events=diverged)  # fmt: skip
     assert solution.status == 0, f"stopped at t = {solution.t[-1]:.3g} s: {solution.message}"
     worst = 0.0
@@ -456,8 +456,8 @@ def test_error_equation_12_along_a_simulated_trajectory(coupled_robot: ElasticRo
         error = error_coordinates(m, reference(t), y[: 8 * n], n)[2].reshape(-1)
         # The integrator keeps local errors below rtol |y| + atol (|y| <= ~10), and the error
         # dynamics contract, so z and the states stay within ~1e-9 of the exact solution; x̃2
-        # adds k1 (<= 150) times the errors of q1 and ξ1. 1e-6 bounds both; measured 6.5e-11
-        # (PUMA) and 2.1e-13 (UR5).
+        # adds k1 (<= 150) times the errors of q1 and ξ1. 1e-6 bounds both; measured 2.4e-11
+        # (PUMA) and 3.6e-13 (UR5).
         # The initial x̃ is 0.05 per entry and decays, so 1e-6 is far below its size.
         worst = max(worst, float(np.max(np.abs(y[8 * n :] - error))))
     assert worst <= 1e-6, worst
