@@ -25,7 +25,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import matplotlib
 import numpy as np
 import pytest
 
@@ -69,7 +68,9 @@ def _execute(path: Path, folder: Path) -> dict:
             with contextlib.redirect_stdout(stream):
                 exec(compile(_source(cell), path.name, "exec"), namespace)  # noqa: S102
             printed.append(stream.getvalue())
-    matplotlib.pyplot.close("all")
+    pyplot = sys.modules.get("matplotlib.pyplot")
+    if pyplot is not None:  # the notebook's figures are not needed past this point
+        pyplot.close("all")
     return {"document": document, "namespace": namespace, "printed": printed, "folder": folder}
 
 
