@@ -66,8 +66,6 @@ def test_a_chosen_backend_is_kept(tmp_path: Path, backend: str) -> None:
 
 
 def test_the_notebook_inline_backend_is_kept(tmp_path: Path) -> None:
-    """The backend Jupyter sets for inline figures (needs matplotlib-inline, which Jupyter's
-    kernel brings)."""
-    pytest.importorskip("matplotlib_inline")
+    """The backend Jupyter sets for inline figures (matplotlib-inline, in the test extras)."""
     backend = "module://matplotlib_inline.backend_inline"
     assert _run(tmp_path, backend) == ["no-pyplot", backend]
