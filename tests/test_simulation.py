@@ -165,6 +165,33 @@ def test_the_chosen_method_matches_a_tight_reference_run(case, ur5):
     np.testing.assert_allclose(default.x_hat[-1], tight.x_hat[-1], rtol=0, atol=1e-6 * scale)
 
 
+def test_auto_is_as_accurate_as_radau_at_the_same_tolerances(ur5):
+    """Where the steps are set by accuracy (the UR5, 3 s), an automatically chosen DOP853 runs
+    at tightened tolerances: its global error must be no larger than Radau's at the requested
+    ones. Measured: 1.2e-8 against Radau's 2.0e-8; DOP853 at the requested tolerances errs by
+    8.7e-7, at a tenth of them by 1.1e-7, both of which this test catches."""
+    observer, controller, x0, _ = _ur5_setup(ur5)
+    x_hat0 = np.zeros((4, ur5.nv))
+    x_hat0[1] = 0.2  # a link-velocity estimation error [rad/s], so that the observer works
+    t_final = 3.0
+
+    def final(result):
+        return np.concatenate([result.x[-1].ravel(), result.x_hat[-1].ravel()])
+
+    auto = simulate(observer, controller, t_final, x0, x_hat0)
+    assert auto.settings["method"] == "DOP853"
+    radau = simulate(observer, controller, t_final, x0, x_hat0, method="Radau")
+    # the reference: 1e4 times tighter than both, exact time terms
+    tight = simulate(
+        observer, controller, t_final, x0, x_hat0,
+        method="DOP853", rtol=1e-12, atol=1e-14, tabulate=False,
+    )  # fmt: skip
+    error_auto = np.max(np.abs(final(auto) - final(tight)))
+    error_radau = np.max(np.abs(final(radau) - final(tight)))
+    # 1.5: margin for rounding differences between machines (measured ratio 0.6)
+    assert error_auto <= 1.5 * error_radau, (error_auto, error_radau)
+
+
 # ---------------------------------------------------------------------------------- fused loop
 @pytest.mark.parametrize("feedback", ["state", "estimate"])
 def test_fused_right_hand_side_equals_the_general_one(puma, feedback):

@@ -26,7 +26,7 @@ from ..estimators.observer import Observer
 from ..io.results import SimulationResult
 from ..model.robot import ElasticRobot
 from .controller import Controller, ZeroController
-from .integrator import IMPLICIT_METHODS, choose_method
+from .integrator import EXPLICIT_TOLERANCE_FACTOR, IMPLICIT_METHODS, choose_method
 from .time_terms import TimeTable
 
 __all__ = ["simulate", "ClosedLoop", "FEEDBACK_SOURCES"]
@@ -401,8 +401,11 @@ def _simulate(
             f"divergence_limit = {divergence_limit:g}"
         )
     chosen, reason, step_cap = choose_method(method, loop, s0, t_final)
-    if step_cap is not None:
+    rtol_used, atol_used = rtol, atol
+    if step_cap is not None:  # DOP853 chosen by "auto"
         max_step = min(max_step, step_cap)
+        rtol_used *= EXPLICIT_TOLERANCE_FACTOR
+        atol_used *= EXPLICIT_TOLERANCE_FACTOR
 
     reporter = _progress_printer if progress is True else (progress or None)
     next_report = [0.0]
@@ -440,8 +443,8 @@ def _simulate(
         s0,
         method=chosen,
         t_eval=t_eval,
-        rtol=rtol,
-        atol=atol,
+        rtol=rtol_used,
+        atol=atol_used,
         max_step=max_step,
         events=diverged,
         **({"jac": loop.jacobian} if chosen in IMPLICIT_METHODS else {}),
@@ -470,8 +473,10 @@ def _simulate(
             "feedback": feedback,
             "method": chosen,
             "method_requested": method,
-            "rtol": rtol,
+            "rtol": rtol,  # as requested
             "atol": atol,
+            "rtol_used": rtol_used,
+            "atol_used": atol_used,
             "sample_time": sample_time,
             "max_step": float(max_step) if np.isfinite(max_step) else None,  # as used
             "x0": x0.reshape(4, n).tolist(),

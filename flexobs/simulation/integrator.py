@@ -65,6 +65,7 @@ __all__ = [
     "EXPLICIT_BUDGET",
     "DAMPED_RATIO",
     "STABILITY_STEP",
+    "EXPLICIT_TOLERANCE_FACTOR",
     "choose_method",
     "spectrum_summary",
 ]
@@ -79,6 +80,14 @@ EXPLICIT_BUDGET = 2.0e4
 #: h ρ below which DOP853 is kept, inside its stability boundary: at the boundary its step
 #: controller alternates accepted and rejected steps, which costs evaluations and accuracy.
 STABILITY_STEP = 5.0
+#: Factor on rtol and atol when "auto" picks DOP853. At equal tolerances its global error is
+#: larger than Radau's where the steps are set by accuracy rather than stability. Measured on the
+#: UR5 run of scripts/bench.py with a 0.2 rad/s link-velocity estimation error, final state
+#: against a DOP853 run at rtol 1e-12: over 3 s, Radau at rtol 1e-8 errs by 2.0e-8, DOP853 by
+#: 8.7e-7 at rtol 1e-8, 1.1e-7 at 1e-9 and 1.2e-8 at 1e-10; over 5 s, 4.6e-7 against 1.0e-5,
+#: 6.1e-7 and 3.2e-8 (with 14.6k, 18.5k and 23.6k evaluations, Radau 130k). On Example 2 (steps
+#: set by stability) the factor costs 24 % more evaluations (129k to 160k).
+EXPLICIT_TOLERANCE_FACTOR = 0.01
 #: How much faster than the fastest oscillation the fastest mode must be for an implicit
 #: method to gain: it can step over decayed modes, not over oscillations it must follow.
 DAMPED_RATIO = 10.0
@@ -104,7 +113,10 @@ def choose_method(
     -------
     (str, str, float or None)
         The method, a one-line reason (kept in ``result.stats``), and for an automatically
-        chosen DOP853 the step cap :data:`STABILITY_STEP` / ρ [s] (None otherwise).
+        chosen DOP853 the step cap :data:`STABILITY_STEP` / ρ [s] (None otherwise). An
+        automatically chosen DOP853 also runs at :data:`EXPLICIT_TOLERANCE_FACTOR` times the
+        requested rtol and atol (:func:`~flexobs.simulate` applies it), so that its accuracy is
+        close to Radau's at the requested ones.
     """
     if method in METHODS:
         return method, "requested", None
@@ -121,7 +133,10 @@ def choose_method(
         reason += f" > {EXPLICIT_BUDGET:g} and rho > {DAMPED_RATIO:g} omega: stiff"
         return "Radau", reason, None
     cap = STABILITY_STEP / spectral_radius if spectral_radius > 0 else None
-    reason += ": not stiff enough for an implicit method to gain"
+    reason += (
+        ": not stiff enough for an implicit method to gain; rtol and atol times "
+        f"{EXPLICIT_TOLERANCE_FACTOR:g}"
+    )
     if cap is not None:
         reason += f"; steps capped at {STABILITY_STEP:g} / rho = {cap:.4g} s"
     return "DOP853", reason, cap
