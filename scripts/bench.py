@@ -26,10 +26,10 @@ interleaved (before, after, before, after, ...), ``--run-repeat`` times each; th
 median before / median after:
 
 * Example 2, case 1, 10 s: ``flexobs.examples.example2(1)``;
-* UR5, 5 s: ``flexobs.models.example_robot("ur5", 1000, 0.5)`` (elastic modes 10-57 Hz), paper
-  gains (25), sigmoid reference of amplitude 0.5 rad on joints 2 and 3, TrackingController,
-  robot at rest at q = 0, estimate x̂(0) = (qd(0), qd'(0), 0, 0) (zero in the error coordinates
-  of 0.1);
+* UR5, 5 s: ``flexobs.models.example_robot("ur5", 2000, 0.5)`` (elastic modes 10.6-57.5 Hz at
+  q = 0, gravity left out), paper gains (25), sigmoid reference of amplitude 0.5 rad on joints 2
+  and 3, TrackingController, robot at rest at q = 0, estimate x̂(0) = (qd(0), qd'(0), 0, 0)
+  (zero in the error coordinates of 0.1);
 
 "before" is the 0.1 code itself, commit ``--before`` (default 8314047, the last commit before
 the 0.2 regrouping), extracted with ``git archive`` into a temporary folder and imported from
@@ -224,7 +224,7 @@ if job == "example2":
     result = example2(1)
     wall = time.perf_counter() - started
 elif job == "ur5":
-    robot = flexobs.models.example_robot("ur5", 1000.0, 0.5)
+    robot = flexobs.models.example_robot("ur5", 2000.0, 0.5)
     reference = flexobs.SigmoidReference([0.0, 0.5, 0.5, 0.0, 0.0, 0.0])
     observer = flexobs.Observer(robot, flexobs.ObserverGains.paper(), reference)
     controller = flexobs.TrackingController(robot, reference)
