@@ -73,17 +73,20 @@ def min_eigenvalue(matrix: np.ndarray) -> float:
     return float(np.linalg.eigvalsh(0.5 * (matrix + matrix.T))[0])
 
 
-def as_number(value, name: str, unit: str = "", *, positive: bool = False) -> float:
+def as_number(
+    value, name: str, unit: str = "", *, positive: bool = False, error: type = ArgumentError
+) -> float:
     """Return ``value`` as a finite float; ``positive`` also asks for ``value > 0``.
 
     Raises :class:`ArgumentTypeError` for a value that is not a real number (a bool, a string,
-    an array) and :class:`ArgumentError` for one that is not finite, or not positive when asked.
-    ``unit`` (for instance ``" [s]"``) goes into the message.
+    an array) and ``error`` (an :class:`ArgumentError` subclass, by default ArgumentError itself)
+    for one that is not finite, or not positive when asked. ``unit`` (for instance ``" [s]"``)
+    goes into the message.
     """
     if isinstance(value, bool) or not isinstance(value, Real):
         raise ArgumentTypeError(f"{name} must be a number{unit}, got {value!r}")
     value = float(value)
     if not math.isfinite(value) or (positive and not value > 0):
         what = "positive and finite" if positive else "finite"
-        raise ArgumentError(f"{name} must be {what}{unit}, got {value!r}")
+        raise error(f"{name} must be {what}{unit}, got {value!r}")
     return value

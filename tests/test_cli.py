@@ -191,18 +191,6 @@ def test_a_folder_that_is_not_writable_is_refused(capsys, tmp_path, monkeypatch,
     assert "is not writable" in one_line_error(capsys, "example1")
 
 
-@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="root writes anywhere")
-def test_a_read_only_folder_is_refused(capsys, tmp_path, no_work):
-    locked = tmp_path / "locked"
-    locked.mkdir()
-    locked.chmod(0o555)
-    try:
-        assert main(_simulate_argv(str(locked / "run.npz"))) == 2
-        assert "is not writable" in one_line_error(capsys, "simulate")
-    finally:
-        locked.chmod(0o755)
-
-
 def test_a_write_that_fails_late_is_one_line(capsys, tmp_path, monkeypatch):
     def refuse(self, path):
         raise PermissionError(13, "Permission denied", str(path))

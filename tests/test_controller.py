@@ -35,7 +35,7 @@ def test_feedforward_alone_tracks_exactly_from_the_reference_state(robot_name, r
     controller = FeedforwardController(robot, reference)
     observer = Observer(robot, ObserverGains.paper(), reference)
     x0 = _desired_state(controller)
-    result = simulate(robot, observer, controller, 2.0, x0, np.zeros((4, robot.nv)))
+    result = simulate(observer, controller, 2.0, x0, np.zeros((4, robot.nv)))
     # Left alone the open loop is undamped, so errors do not decay: what remains is the
     # central-difference error of τd'' (O(h²), h = 1e-3 s) and the integrator's (rtol 1e-8).
     # 1e-5 rad is far below the 0.8 rad the links travel and the 1e-2 rad a wrong law gives.
@@ -46,7 +46,7 @@ def test_zero_controller_does_not_track(pendulum):
     """Negative control for the test above: with u = 0 the pendulum stays near 0, not on qd."""
     reference = SigmoidReference([0.8])
     observer = Observer(pendulum, ObserverGains.paper(), reference)
-    result = simulate(pendulum, observer, ZeroController(1), 2.0, np.zeros(4), np.zeros((4, 1)))
+    result = simulate(observer, ZeroController(1), 2.0, np.zeros(4), np.zeros((4, 1)))
     assert np.max(np.abs(result.x[:, 0])) > 0.3
 
 
@@ -71,7 +71,7 @@ def test_tracking_controller_recovers_from_rest(puma):
     reference = SigmoidReference([0, 1, 1, 0, 0, 0.0])
     controller = TrackingController(puma, reference)
     observer = Observer(puma, ObserverGains.example2(1), reference)
-    result = simulate(puma, observer, controller, 4.0, np.zeros(24), np.zeros((4, 6)))
+    result = simulate(observer, controller, 4.0, np.zeros(24), np.zeros((4, 6)))
     # starts at rest while qd'(0) = ½ on links 2, 3; the feedback removes that mismatch
     assert np.max(np.abs(result.x[-1, :2])) < 1e-4
     assert np.max(np.abs(result.x[:, 0])) < 0.05

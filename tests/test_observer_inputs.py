@@ -59,7 +59,7 @@ def inputs():
 def short_result() -> SimulationResult:
     """A completed 0.2 s run of Example 1, P1 = 10."""
     robot, observer, controller, x0, x_hat0 = example1_setup(10.0)
-    return simulate(robot, observer, controller, 0.2, x0, x_hat0, sample_time=0.02)
+    return simulate(observer, controller, 0.2, x0, x_hat0, sample_time=0.02)
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +69,7 @@ def diverged():
     t_final = 10.0
     with pytest.raises(SimulationError) as info:
         simulate(
-            robot, observer, controller, t_final, x0, x_hat0,
+            observer, controller, t_final, x0, x_hat0,
             divergence_limit=0.5, sample_time=0.001,
         )  # fmt: skip
     return info.value, t_final, observer
@@ -267,7 +267,7 @@ def test_simulate_rejects_bad_arguments(example2, change, message):
     # wrong sizes are ShapeErrors, wrong values ArgumentErrors (ShapeError derives from it)
     expected = ShapeError if "shape" in message or "joints" in message else ArgumentError
     with pytest.raises(expected, match=message):
-        simulate(robot, observer, feedback=feedback, sample_time=sample_time, **arguments)
+        simulate(observer, feedback=feedback, sample_time=sample_time, **arguments)
 
 
 def test_simulate_with_an_observer_for_another_robot(example2):
@@ -283,7 +283,7 @@ def test_simulate_with_an_observer_for_another_robot(example2):
 def test_simulate_rejects_a_time_that_is_not_a_number(example2):
     robot, observer, controller, x0, x_hat0 = example2
     with pytest.raises(ArgumentTypeError, match="t_final must be a number"):
-        simulate(robot, observer, controller, "1", x0, x_hat0)
+        simulate(observer, controller, "1", x0, x_hat0)
 
 
 def test_divergence_raises_with_the_samples_up_to_the_stop(diverged):
@@ -332,9 +332,7 @@ def test_divergence_samples_are_inside_the_limit(diverged):
 def test_divergence_limit_already_exceeded_or_invalid(q0, limit):
     robot, observer, controller, _, x_hat0 = example1_setup(1.0)
     with pytest.raises(FlexobsError, match="divergence_limit|left"):
-        simulate(
-            robot, observer, controller, 0.5, [q0, 0.0, q0, 0.0], x_hat0, divergence_limit=limit
-        )
+        simulate(observer, controller, 0.5, [q0, 0.0, q0, 0.0], x_hat0, divergence_limit=limit)
 
 
 # ---------------------------------------------------------------------------------- result files

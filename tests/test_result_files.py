@@ -133,5 +133,5 @@ def test_simulate_stores_the_description(pendulum):
         pendulum, flexobs.ObserverGains.paper(), flexobs.SigmoidReference([0.5])
     )
     controller = flexobs.TrackingController(pendulum, observer.reference)
-    result = flexobs.simulate(pendulum, observer, controller, 0.05, np.zeros(4), np.zeros(4))
+    result = flexobs.simulate(observer, controller, 0.05, np.zeros(4), np.zeros(4))
     assert result.robot == pendulum.describe()

@@ -311,8 +311,13 @@ def test_panda_with_an_offset_reference_starts_without_position_error(panda):
 def test_both_call_forms_give_the_same_run():
     robot, observer, controller, x0, x_hat0 = example1_setup(10.0)
     new = simulate(observer, controller, 0.5, x0, x_hat0)
-    old = simulate(robot, observer, controller, 0.5, x0, x_hat0)
-    keyword = simulate(robot, observer, controller=controller, t_final=0.5, x0=x0, x_hat0=x_hat0)
+    # the 0.1 form warns that x_hat0 is absolute now (it was in error coordinates)
+    with pytest.warns(FutureWarning, match="x_hat0 is read as the absolute estimate"):
+        old = simulate(robot, observer, controller, 0.5, x0, x_hat0)
+    with pytest.warns(FutureWarning, match="x_hat0 is read as the absolute estimate"):
+        keyword = simulate(
+            robot, observer, controller=controller, t_final=0.5, x0=x0, x_hat0=x_hat0
+        )
     for other in (old, keyword):
         np.testing.assert_array_equal(other.x, new.x)
         np.testing.assert_array_equal(other.x_hat, new.x_hat)

@@ -303,8 +303,8 @@ def test_diverged_run_is_replayed_up_to_its_last_finite_sample(pendulum, pendulu
 @pytest.mark.parametrize(
     ("options", "message"),
     [
-        ({"speed": 0.0}, "speed must be a positive number"),
-        ({"fps": -1.0}, "fps must be a positive number"),
+        ({"speed": 0.0}, "speed must be positive and finite"),
+        ({"fps": -1.0}, "fps must be positive and finite"),
         ({"fps": 1000.0}, "fps must be at most 240"),
         ({"ghost_opacity": 1.0}, "ghost_opacity must be in"),
         ({"ghost_color": TRUE_COLOR}, "ghost_color must differ"),

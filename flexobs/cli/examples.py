@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..estimators.gains import EXAMPLE2_CASES
 from .options import check_output_file, check_output_folder, positive_integer, positive_number
 from .replay import add_replay_options, replay_results
 
@@ -90,7 +91,8 @@ def add_example_parsers(subparsers) -> None:
         "draw Figs. 2 and 3 and print a summary.",
     )
     example2.add_argument(
-        "--case", type=positive_integer, nargs="+", choices=(1, 2, 3), default=[1, 2, 3],
+        "--case", type=positive_integer, nargs="+", choices=tuple(EXAMPLE2_CASES),
+        default=list(EXAMPLE2_CASES),
         help="gain cases (1 2 3)",
     )  # fmt: skip
     _add_run_options(example2, "out/example2")

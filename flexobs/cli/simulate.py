@@ -254,9 +254,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         "reference_kind": args.reference,
     }
     try:
-        result = simulate(
-            robot, observer, controller, args.t_final, x0, settings=settings, **options
-        )
+        result = simulate(observer, controller, args.t_final, x0, settings=settings, **options)
     except SimulationError as exc:
         if exc.result is None:
             raise

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._validate import as_number
 from ..errors import ArgumentError, GainError
 from ..estimators.gains import EXAMPLE2_CASES, ObserverGains, check_example2_case
 from ..estimators.observer import Observer
@@ -71,8 +72,7 @@ def _initial_estimates(moving, reference0: np.ndarray, reading: str) -> np.ndarr
 
 def example1_setup(p1: float, x_hat0_reading: str = "literal"):
     """Robot, observer, controller, x0 and x̂(0) (absolute) of Example 1 for P1 = ``p1``."""
-    if not (np.isfinite(p1) and p1 > 0):
-        raise GainError(f"p1 must be positive, got {p1!r}")
+    p1 = as_number(p1, "p1", positive=True, error=GainError)
     robot = elastic_pendulum()
     reference = SigmoidReference([1.0])
     observer = Observer(robot, ObserverGains.example1(p1), reference)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import inspect
 import sys
 import time
+import warnings
 from collections.abc import Callable
 
 import numpy as np
@@ -79,8 +80,6 @@ class ClosedLoop:
         self._plant_data = robot.model.createData()
         self._observer_model = observer.robot.model
         self._observer_data = observer.robot.model.createData()
-        self.evaluations = 0
-        self.jacobian_evaluations = 0
         gain = controller.affine_gain()
         self.affine = gain is not None
         if self.affine:
@@ -194,7 +193,6 @@ class ClosedLoop:
     def __call__(self, t: float, s: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """s' at time ``t`` [s], shape (8 n,); written into ``out`` when given."""
         n = self.n
-        self.evaluations += 1
         if not self.affine:
             if out is None:
                 out = np.empty(8 * n)
@@ -226,7 +224,6 @@ class ClosedLoop:
         The controller's part is exact: G of an affine controller, or its
         :meth:`~Controller.torque_jacobian`.
         """
-        self.jacobian_evaluations += 1
         n = self.n
         if not self.affine:
             return self._general_jacobian(t, s)
@@ -344,6 +341,14 @@ def simulate(*args, **kwargs) -> SimulationResult:
                 f"{observer.robot.name!r}, the plant is {robot.name!r}"
             )
         kwargs["plant"] = robot
+        if (len(args) > 4 and args[4] is not None) or kwargs.get("x_hat0") is not None:
+            warnings.warn(
+                "simulate(robot, observer, ...): x_hat0 is read as the absolute estimate "
+                "(q1, q1', q2, q2') since flexobs 0.2, no longer in the error coordinates (6); "
+                "call simulate(observer, controller, t_final, x0, x_hat0) to silence this",
+                FutureWarning,
+                stacklevel=2,
+            )
     return _simulate(*args, **kwargs)
 
 

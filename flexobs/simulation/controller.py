@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import solve_continuous_are
 
-from .._validate import as_vector
+from .._validate import as_number, as_vector
 from ..errors import ParameterError
 from ..model.reference import Reference, as_reference
 from ..model.robot import ElasticRobot
@@ -113,8 +113,7 @@ class FeedforwardController(Controller):
     """
 
     def __init__(self, robot: ElasticRobot, reference, time_step: float = 1e-3) -> None:
-        if not (np.isfinite(time_step) and time_step > 0):
-            raise ParameterError(f"time_step must be positive [s], got {time_step!r}")
+        time_step = as_number(time_step, "time_step", " [s]", positive=True, error=ParameterError)
         self.robot = robot
         n = self.n = robot.nv
         self.reference: Reference = as_reference(reference, n)
@@ -250,9 +249,9 @@ class TrackingController(FeedforwardController):
         time_step: float = 1e-3,
     ) -> None:
         super().__init__(robot, reference, time_step)
-        if not (np.isfinite(bandwidth) and bandwidth > 0):
-            raise ParameterError(f"bandwidth must be positive [rad/s], got {bandwidth!r}")
-        self.bandwidth = float(bandwidth)
+        self.bandwidth = as_number(
+            bandwidth, "bandwidth", " [rad/s]", positive=True, error=ParameterError
+        )
         if q_nominal is None:
             q_nominal = self.reference.evaluate_many(np.array([0.0]))[0, 0]
         q_nominal = as_vector(q_nominal, self.n, "q_nominal")

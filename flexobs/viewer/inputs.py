@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from .._validate import as_number
 from ..errors import ReplayError, ResultFileError
 from ..io.results import SimulationResult
 from ..model.robot import ElasticRobot
@@ -29,8 +30,7 @@ def check_options(
 ) -> None:
     """Raise ReplayError naming the first option of :func:`build_scene` out of range."""
     for name, value in (("speed", speed), ("fps", fps)):
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ReplayError(f"{name} must be a positive number, got {value!r}")
+        as_number(value, name, positive=True, error=ReplayError)
     if fps > 240:
         raise ReplayError(f"fps must be at most 240, got {fps!r}")
     if not 0.0 < opacity < 1.0:
@@ -42,8 +42,8 @@ def check_options(
         ("deflection_gain", deflection_gain),
         ("error_gain", error_gain),
     ):
-        if value is not None and not (math.isfinite(value) and value > 0):
-            raise ReplayError(f"{name} must be a positive number, got {value!r}")
+        if value is not None:
+            as_number(value, name, positive=True, error=ReplayError)
     if max_triangles is not None and not (
         isinstance(max_triangles, (int, np.integer))
         and not isinstance(max_triangles, bool)
