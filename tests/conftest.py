@@ -58,7 +58,8 @@ def ur5() -> flexobs.ElasticRobot:
 
 @pytest.fixture(scope="session")
 def panda() -> flexobs.ElasticRobot:
-    """The Panda of example-robot-data: 7 revolute joints and 2 prismatic fingers."""
+    """The Panda of example-robot-data: 7 revolute joints and 1 prismatic finger (the other
+    finger mimics it and is frozen)."""
     return flexobs.models.example_robot(
         "panda", stiffness=EXAMPLE_STIFFNESS, rotor_inertia=EXAMPLE_ROTOR_INERTIA
     )

@@ -160,7 +160,7 @@ def test_the_chosen_method_matches_a_tight_reference_run(case, ur5):
     )  # fmt: skip
     scale = max(1.0, float(np.max(np.abs(tight.x[-1]))), float(np.max(np.abs(tight.x_hat[-1]))))
     # rtol 1e-8 per step, accumulated over some 1e3-1e4 steps of a stable loop: 1e-6 relative
-    # (100 rtol) bounds the global error; a wrong method or Jacobian errs by far more.
+    # (100 rtol) bounds the global error; a wrong right-hand side or table errs by far more.
     np.testing.assert_allclose(default.x[-1], tight.x[-1], rtol=0, atol=1e-6 * scale)
     np.testing.assert_allclose(default.x_hat[-1], tight.x_hat[-1], rtol=0, atol=1e-6 * scale)
 

@@ -63,7 +63,10 @@ class SimulationResult:
     message : str
         The integrator's or the divergence check's message.
     stats : dict
-        Counters: right-hand-side evaluations, wall time [s].
+        What the run cost and how it was integrated: ``rhs_evaluations``,
+        ``jacobian_evaluations``, ``lu_decompositions`` (solve_ivp's nfev, njev, nlu),
+        ``method`` and ``method_reason``, the time tables' ``table_windows`` and
+        ``table_exact_windows``, and ``wall_time`` [s].
     robot : dict
         The robot's :meth:`ElasticRobot.describe`: name, source, joint names and types, K and
         B3, fingerprints; enough for :func:`flexobs.models.robot_from_description` to rebuild

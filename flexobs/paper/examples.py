@@ -10,7 +10,8 @@ x2 = q1' - qd' = -½ at t = 0; taken literally (``x_hat0_reading="literal"``, th
 initial link-velocity error is x̃2(0) = -0.51. Reading 0.01 as an estimate of q1'(0) instead
 (``x_hat0_reading="velocity"``) gives x̃2(0) = -0.01. The setups return x̂(0) absolute,
 (q̂1, q̂1', q̂2, q̂2') = x̂ + (qd, qd', 0, 0) at t = 0, the convention of
-:func:`~flexobs.simulate`; the runs are the same numbers as before.
+:func:`~flexobs.simulate`; the initial conditions are those of 0.1, where x̂(0) was given in
+error coordinates.
 
 The tracking input is not given in the paper; both examples use
 :class:`~flexobs.TrackingController` fed with the true state unless ``feedback="estimate"``.
