@@ -645,7 +645,7 @@ def example2_run() -> tuple:
     """Example 2, case 1, over 1 s."""
     robot, observer, controller, x0, x_hat0 = example2_setup(1)
     result = flexobs.simulate(
-        robot, observer, controller, PUMA_T_FINAL, x0, x_hat0, method="DOP853", **TIGHT
+        observer, controller, PUMA_T_FINAL, x0, x_hat0, method="DOP853", **TIGHT
     )
     return robot, observer, controller, result
 
@@ -661,7 +661,7 @@ def general_puma_run(puma: ElasticRobot) -> tuple:
     controller = TrackingController(puma, reference)
     x_hat0 = rng.uniform(-0.05, 0.05, (4, n))  # errors on every joint and every coordinate
     result = flexobs.simulate(
-        puma, observer, controller, PUMA_T_FINAL, np.zeros(4 * n), x_hat0,
+        observer, controller, PUMA_T_FINAL, np.zeros(4 * n), x_hat0,
         method="DOP853", **TIGHT,
     )  # fmt: skip
     return puma, observer, controller, result
