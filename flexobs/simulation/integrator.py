@@ -82,7 +82,8 @@ EXPLICIT_BUDGET = 2.0e4
 STABILITY_STEP = 5.0
 #: Factor on rtol and atol when "auto" picks DOP853. At equal tolerances its global error is
 #: larger than Radau's where the steps are set by accuracy rather than stability. Measured on the
-#: UR5 run of scripts/bench.py with a 0.2 rad/s link-velocity estimation error, final state
+#: UR5 (K = 1000 N·m/rad, rotor inertia 0.5 kg·m², paper gains, sigmoid of 0.5 rad on joints 2
+#: and 3, tracking controller) with a 0.2 rad/s link-velocity estimation error, final state
 #: against a DOP853 run at rtol 1e-12: over 3 s, Radau at rtol 1e-8 errs by 2.0e-8, DOP853 by
 #: 8.7e-7 at rtol 1e-8, 1.1e-7 at 1e-9 and 1.2e-8 at 1e-10; over 5 s, 4.6e-7 against 1.0e-5,
 #: 6.1e-7 and 3.2e-8 (with 14.6k, 18.5k and 23.6k evaluations, Radau 130k). On Example 2 (steps
