@@ -248,10 +248,18 @@ class SampledReference(Reference):
             raise ShapeError(f"t has shape {t.shape} and qd {qd.shape}; expected (N,) and (N, n)")
         if t.size < 6:
             raise ShapeError(f"a quintic spline needs at least 6 samples, got {t.size}")
-        if not np.all(np.diff(t) > 0):
-            raise ArgumentError("sample times t must be strictly increasing")
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(qd))):
-            raise ArgumentError("samples hold non-finite values")
+            bad = int(np.flatnonzero(~(np.isfinite(t) & np.all(np.isfinite(qd), axis=1)))[0])
+            raise ArgumentError(
+                f"samples hold non-finite values: sample {bad} has t = {float(t[bad])!r}, "
+                f"qd = {qd[bad].tolist()}"
+            )
+        if not np.all(np.diff(t) > 0):
+            bad = int(np.flatnonzero(np.diff(t) <= 0)[0])
+            raise ArgumentError(
+                f"sample times t must be strictly increasing [s]: t[{bad}] = {float(t[bad])!r}, "
+                f"t[{bad + 1}] = {float(t[bad + 1])!r}"
+            )
         super().__init__(qd.shape[1])
         self.t_start, self.t_end = float(t[0]), float(t[-1])
         self._spline = make_interp_spline(t, qd, k=5)
