@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import html as html_lib
 import io
+import os
 import signal
 import subprocess
 import threading
@@ -290,8 +291,11 @@ def _drain(process) -> None:
 
 
 def _discard(stream) -> None:
+    # os.read on the descriptor, not stream.read: a buffered read holds the stream's lock while
+    # it waits, and _stop_server's close() would then wait for it.
     with contextlib.suppress(OSError, ValueError):
-        for _ in iter(lambda: stream.read(4096), b""):
+        descriptor = stream.fileno()
+        while os.read(descriptor, 4096):
             pass
 
 
