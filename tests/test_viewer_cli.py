@@ -105,9 +105,13 @@ def _alive(pid: int) -> bool:
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_cli_serves_until_interrupted_and_stops_its_server(pendulum_file, tmp_path, stop):
     env = {**os.environ, "PYTHONPATH": str(REPO)}
+    # As in a terminal: SIGINT at its default. A test run started in the background (``&`` in a
+    # non-interactive shell) ignores SIGINT, children inherit that, and Python then installs no
+    # KeyboardInterrupt handler, so Ctrl-C would never arrive.
     process = subprocess.Popen(
         [sys.executable, "-m", "flexobs", "replay", str(pendulum_file)],
         cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     lines: queue.Queue = queue.Queue()
     threading.Thread(target=lambda: [lines.put(x) for x in process.stdout], daemon=True).start()
