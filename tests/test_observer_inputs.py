@@ -190,7 +190,6 @@ def test_reference_that_is_not_a_trajectory(example2):
         ({"k1": 0.0}, "k1 must be positive and finite, got 0.0"),
         ({"k1": -100.0}, "k1 must be positive and finite, got -100.0"),
         ({"k2": np.inf}, "k2 must be positive and finite, got inf"),
-        ({"k2": True}, "k2 must be a number, got True"),
         ({"H31": [[np.nan]]}, "H31 must be a finite scalar, vector or matrix"),
         ({"H11": np.ones((2, 2, 2))}, "H11 must be a finite scalar, vector or matrix"),
     ],
@@ -199,6 +198,12 @@ def test_gains_violating_the_design_conditions(options, message):
     arguments = {"k1": 100.0, "k2": 10.0} | options
     with pytest.raises(GainError, match=message):
         ObserverGains(**arguments)
+
+
+@pytest.mark.parametrize("value", [True, "100", None])
+def test_a_gain_that_is_no_number_is_a_type_error(value):
+    with pytest.raises(ArgumentTypeError, match=f"k2 must be a number, got {value!r}"):
+        ObserverGains(k1=100.0, k2=value)
 
 
 def test_gain_matrices_of_different_sizes():

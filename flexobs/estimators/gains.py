@@ -11,13 +11,11 @@ and (22) asks Q1 = H11ᵀ P1 + P1 H11 and Q2 = H32ᵀ P3 + P3 H32 to be positive
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from numbers import Real
 
 import numpy as np
 
-from .._validate import check_spd, min_eigenvalue
+from .._validate import as_number, check_spd, min_eigenvalue
 from ..errors import GainError, ShapeError
 
 __all__ = ["ObserverGains", "ObserverMatrices", "EXAMPLE2_CASES", "check_example2_case"]
@@ -104,11 +102,8 @@ class ObserverGains:
 
     def __post_init__(self) -> None:
         for name in ("k1", "k2"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, Real):
-                raise GainError(f"{name} must be a number, got {value!r}")
-            if not (math.isfinite(value) and value > 0):
-                raise GainError(f"{name} must be positive and finite, got {value!r}")
+            # ArgumentTypeError for a value that is no number, GainError for a bad number
+            as_number(getattr(self, name), name, positive=True, error=GainError)
         for name in _MATRIX_NAMES:
             try:
                 value = np.asarray(getattr(self, name), dtype=float)
