@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 
 from ..estimators.gains import EXAMPLE2_CASES
-from .options import check_output_file, check_output_folder, positive_integer, positive_number
+from .options import (
+    add_feedback_option,
+    check_output_file,
+    check_output_folder,
+    positive_integer,
+    positive_number,
+)
 from .replay import add_replay_options, replay_results
 
 __all__ = ["add_example_parsers"]
@@ -22,12 +28,7 @@ def _add_run_options(parser, default_out: str) -> None:
         help="read x̂2(0) = 0.01 literally as an estimate of q1' - qd' (default), or as an "
         "estimate of q1'",
     )
-    parser.add_argument(
-        "--feedback",
-        choices=("state", "estimate"),
-        default="state",
-        help="feed the tracking controller the true state (default) or the observer's estimates",
-    )
+    add_feedback_option(parser)
     parser.add_argument(
         "--t-final", type=positive_number, default=10.0, help="simulated span [s] (10)"
     )

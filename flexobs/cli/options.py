@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .._validate import as_number
 from ..errors import ArgumentError, FlexobsError
+from ..simulation.closed_loop import FEEDBACK_SOURCES
 
 __all__ = [
     "positive_number",
@@ -62,6 +63,16 @@ def positive_integer(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
     return value
+
+
+def add_feedback_option(parser) -> None:
+    """``--feedback state|estimate``: what the tracking controller is fed."""
+    parser.add_argument(
+        "--feedback",
+        choices=FEEDBACK_SOURCES,
+        default="state",
+        help="feed the tracking controller the true state (default) or the observer's estimates",
+    )
 
 
 def add_robot_options(parser, *, positional: bool) -> None:

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..errors import ArgumentError, GainError, SimulationError
 from .options import (
+    add_feedback_option,
     add_robot_options,
     check_output_file,
     finite_number,
@@ -161,12 +162,7 @@ def add_simulate_parser(subparsers) -> argparse.ArgumentParser:
         default=0.01,
         help="spacing of the stored samples [s] (default 0.01)",
     )
-    run.add_argument(
-        "--feedback",
-        choices=("state", "estimate"),
-        default="state",
-        help="feed the tracking controller the true state (default) or the observer's estimate",
-    )
+    add_feedback_option(run)
     run.add_argument(
         "--method",
         help="'auto' (default: chosen from the robot and gains) or a scipy.integrate.solve_ivp "

@@ -103,6 +103,15 @@ def read_elastic_parameters(path: str | Path) -> ElasticParameters:
     return ElasticParameters(path=path, **values)
 
 
+def missing_quantities(stiffness, rotor_inertia) -> list[str]:
+    """The names of the elastic quantities not given (None): "stiffness", "rotor_inertia"."""
+    return [
+        label
+        for label, value in (("stiffness", stiffness), ("rotor_inertia", rotor_inertia))
+        if value is None
+    ]
+
+
 def per_joint_vector(value, joint_names: Sequence[str], name: str, unit: str) -> np.ndarray:
     """Turn a scalar, sequence or mapping into a positive finite vector in joint order.
 

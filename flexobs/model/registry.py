@@ -22,6 +22,7 @@ import importlib.metadata
 from pathlib import Path
 
 from ..errors import ArgumentTypeError, ModelError, ParameterError
+from .elastic_params import missing_quantities
 from .robot import ElasticRobot
 
 __all__ = [
@@ -204,11 +205,7 @@ def example_robot(name: str, stiffness, rotor_inertia) -> ElasticRobot:
         (prismatic).
     """
     if stiffness is None or rotor_inertia is None:
-        missing = [
-            label
-            for label, value in (("stiffness", stiffness), ("rotor_inertia", rotor_inertia))
-            if value is None
-        ]
+        missing = missing_quantities(stiffness, rotor_inertia)
         raise ParameterError(
             f"example-robot-data robot {name!r} comes without elastic parameters: give "
             f"{' and '.join(missing)} (stiffness [N·m/rad] or [N/m], rotor inertia [kg·m²] or "

@@ -20,6 +20,7 @@ from ..errors import ArgumentError, ArgumentTypeError, ModelError, ParameterErro
 from .elastic_params import (
     check_joint_coverage,
     elastic_parameters_path,
+    missing_quantities,
     per_joint_vector,
     read_elastic_parameters,
     stiffness_matrix,
@@ -149,11 +150,7 @@ class ElasticRobot:
         if stiffness is None or rotor_inertia is None:
             file = Path(parameters_file) if parameters_file else elastic_parameters_path(path)
             if not file.is_file():
-                missing = [
-                    label
-                    for label, value in (("stiffness", stiffness), ("rotor_inertia", rotor_inertia))
-                    if value is None
-                ]
+                missing = missing_quantities(stiffness, rotor_inertia)
                 raise ParameterError(
                     f"no {' and no '.join(missing)} given for {str(path)!r} and no "
                     f"elastic-parameters file {str(file)!r}"

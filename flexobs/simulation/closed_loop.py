@@ -203,7 +203,7 @@ class ClosedLoop:
             )
             return out
         z = self._z
-        z[: 8 * n] = s
+        z[: 8 * n] = s  # _load inlined: this is the ODE's hot path
         if self.table is None:
             self._time_terms(t, self._z_time)
         else:
