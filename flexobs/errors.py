@@ -21,6 +21,10 @@ __all__ = [
     "ReplayError",
     "MeshNotFoundError",
     "ReplayOutputError",
+    "SampleError",
+    "EstimationError",
+    "SensorError",
+    "LogError",
 ]
 
 
@@ -91,3 +95,23 @@ class MeshNotFoundError(URDFError, FileNotFoundError):
 
 class ReplayOutputError(FlexobsError, OSError):
     """The replay page cannot be written, or meshcat's server cannot be started."""
+
+
+class SampleError(ArgumentError):
+    """A streamed sample is rejected: wrong shape, a non-finite value, or a time not after the
+    previous sample's. The estimator's state is left exactly as it was."""
+
+
+class EstimationError(FlexobsError, RuntimeError):
+    """An estimator's state became non-finite (it diverged); the offending sample is not kept."""
+
+
+class SensorError(ArgumentError):
+    """A sensor description (counts, gear ratio, noise, sample rate, delay) is invalid."""
+
+
+class LogError(FlexobsError, ValueError):
+    """A log (CSV or ROS 2 bag) cannot be read: missing, cut short, malformed, or for other joints.
+
+    The message names the file, the line or message, and the column at fault.
+    """
