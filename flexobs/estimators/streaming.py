@@ -117,7 +117,8 @@ class StreamingEstimator(ABC):
         self.t: float | None = None
         self.samples = 0
         self._signature = ((self.n,),) * 3 + (_FLOAT,) * 3
-        self._out = np.empty((4, self.n))
+        self._out = np.zeros((4, self.n))
+        self._flat = self._out.reshape(-1)
 
     # ------------------------------------------------------------------ public interface
     def reset(self, t0: float, y1, y2, x_hat0=None, u=None) -> Estimate:
@@ -153,6 +154,8 @@ class StreamingEstimator(ABC):
                 ) from exc
             start = as_vector(start.reshape(-1), 4 * self.n, "x_hat0").reshape(4, self.n)
         self._start(t0, y1, y2, start, u, self._out)
+        if not math.isfinite(self._flat @ self._flat):
+            raise EstimationError(f"{self.name}: the initial estimate at t0 = {t0!r} s is not finite")
         self.t = t0
         self.samples = 1
         return Estimate(t0, self._out.copy())
@@ -194,11 +197,13 @@ class StreamingEstimator(ABC):
             fast = (y1.shape, y2.shape, u.shape, y1.dtype, y2.dtype, u.dtype) == self._signature
         except AttributeError:
             fast = False
+        # a·a is finite exactly when every entry of a is, unless it overflows: then the full
+        # check decides (and names the value at fault).
         if not fast or not math.isfinite(y1 @ y1 + y2 @ y2 + u @ u):
             y1, y2, u = self._measurements(y1, y2, u)
         out = self._out
         self._advance(t, period, y1, y2, u, out)
-        if not math.isfinite(float(np.sum(out))):
+        if not math.isfinite(self._flat @ self._flat):
             raise EstimationError(
                 f"{self.name}: the estimate at t = {t!r} s is not finite (the estimator "
                 f"diverged); the state stays at t = {self.t!r} s"
