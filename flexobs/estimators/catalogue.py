@@ -1,0 +1,122 @@
+"""Every streaming estimator by name, with its default settings for a robot.
+
+``make_estimator(name, robot, ...)`` builds any of
+
+- ``"observer"``: observer (10) of the paper, sampled (:class:`~.discrete.StreamingObserver`);
+- ``"finite-difference"``: backward differences through a first-order low-pass
+  (:class:`~.baselines.FiniteDifference`);
+- ``"high-gain"``: a model-free linear high-gain observer per encoder
+  (:class:`~.baselines.HighGainObserver`);
+- ``"ekf"``: an extended Kalman filter on the full elastic-joint model
+  (:class:`~.ekf.ExtendedKalmanFilter`).
+
+Observer gains: a preset name or :class:`~flexobs.ObserverGains`. The presets are ``paper``
+(the paper's choice (25): k1 = 100, k2 = 10, P1 = P3 = P4 = H11 = H32 = I, H31 = 0),
+``example1`` (Example 1 with P1 = H21 = 1) and ``example2-case1`` ... ``example2-case3``
+(Example 2, ``example2`` = case 1). The default for each robot is :func:`default_gains`: the
+bundled elastic pendulum takes ``example1``, the bundled PUMA 560 ``example2-case1``, every
+other robot ``paper``.
+"""
+
+from __future__ import annotations
+
+from ..errors import ArgumentError, ArgumentTypeError, GainError
+from ..model.robot import ElasticRobot
+from .gains import EXAMPLE2_CASES, ObserverGains
+
+__all__ = [
+    "ESTIMATORS",
+    "GAIN_PRESETS",
+    "default_gains",
+    "default_gains_name",
+    "gains_preset",
+    "make_estimator",
+]
+
+#: Names accepted by :func:`make_estimator` (and ``flexobs estimate --estimator``).
+ESTIMATORS = ("observer", "finite-difference", "high-gain", "ekf")
+
+#: Names of the observer gain presets.
+GAIN_PRESETS = ("paper", "example1", "example2", *(f"example2-case{c}" for c in EXAMPLE2_CASES))
+
+#: Default preset of the bundled robots; any other robot takes "paper".
+_ROBOT_DEFAULTS = {"elastic_pendulum": "example1", "puma560": "example2-case1"}
+
+
+def gains_preset(name: str) -> ObserverGains:
+    """The :class:`~flexobs.ObserverGains` of a preset (module docstring)."""
+    if name == "paper":
+        return ObserverGains.paper()
+    if name == "example1":
+        return ObserverGains.example1(1.0)
+    if name == "example2":
+        return ObserverGains.example2(1)
+    if name.startswith("example2-case") and name[len("example2-case") :] in {
+        str(case) for case in EXAMPLE2_CASES
+    }:
+        return ObserverGains.example2(int(name[len("example2-case") :]))
+    raise GainError(f"gains preset must be one of {', '.join(GAIN_PRESETS)}, got {name!r}")
+
+
+def default_gains_name(robot: ElasticRobot) -> str:
+    """The preset name of :func:`default_gains` for ``robot``."""
+    source = robot.source
+    if source.get("kind") == "bundled":
+        return _ROBOT_DEFAULTS.get(source.get("name"), "paper")
+    return "paper"
+
+
+def default_gains(robot: ElasticRobot) -> ObserverGains:
+    """The observer gains a robot gets when none are given (module docstring)."""
+    return gains_preset(default_gains_name(robot))
+
+
+def make_estimator(name: str, robot: ElasticRobot, *, gains=None, reference=None, **options):
+    """Build the streaming estimator ``name`` for ``robot``.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`ESTIMATORS`.
+    robot : ElasticRobot
+        The model the estimator uses (its joints, and for the observer and the EKF its
+        dynamics).
+    gains : ObserverGains or str, optional
+        For the observer: gains or a preset name; default :func:`default_gains`.
+    reference : Reference or callable, optional
+        For the observer: qd(t) (the estimates are absolute either way; qd only changes the
+        coordinates (10) is integrated in). Default qd = 0.
+    **options
+        Passed to the estimator's class: ``method``, ``torque_hold`` for the observer;
+        ``cutoff``, ``motor_cutoff`` [Hz] for finite differences; ``bandwidth``,
+        ``motor_bandwidth`` [rad/s] for the high-gain observer; the noise settings of the EKF.
+
+    Returns
+    -------
+    StreamingEstimator
+    """
+    if not isinstance(robot, ElasticRobot):
+        raise ArgumentTypeError(f"robot must be an ElasticRobot, got {type(robot).__name__}")
+    if name not in ESTIMATORS:
+        raise ArgumentError(f"estimator must be one of {', '.join(ESTIMATORS)}, got {name!r}")
+    if name != "observer" and (gains is not None or reference is not None):
+        raise ArgumentError(f"gains and reference belong to the observer, not to {name!r}")
+    if name == "observer":
+        from .discrete import StreamingObserver
+
+        if gains is None:
+            gains = default_gains(robot)
+        elif isinstance(gains, str):
+            gains = gains_preset(gains)
+        return StreamingObserver(robot, gains, reference, **options)
+    if name == "finite-difference":
+        from .baselines import FiniteDifference
+
+        return FiniteDifference(robot, **options)
+    if name == "high-gain":
+        from .baselines import HighGainObserver
+
+        return HighGainObserver(robot, **options)
+    from .ekf import ExtendedKalmanFilter
+
+    return ExtendedKalmanFilter(robot, **options)
