@@ -10,7 +10,13 @@ import scipy.linalg
 from scipy.integrate import solve_ivp
 
 import flexobs
-from flexobs.errors import ArgumentError, ArgumentTypeError, SampleError, ShapeError
+from flexobs.errors import (
+    ArgumentError,
+    ArgumentTypeError,
+    EstimationError,
+    SampleError,
+    ShapeError,
+)
 from flexobs.estimators.baselines import FiniteDifference, HighGainObserver
 
 
@@ -297,3 +303,20 @@ def test_high_gain_describe_and_x_hat0_start():
     np.testing.assert_array_equal(
         estimator.reset(0.0, [5.0, 5.0], [6.0, 6.0]).x, [[5, 5], [0, 0], [6, 6], [0, 0]]
     )
+
+
+@pytest.mark.filterwarnings("ignore:overflow:RuntimeWarning", "ignore:invalid:RuntimeWarning")
+@pytest.mark.parametrize("cls", [FiniteDifference, HighGainObserver])
+def test_an_estimate_that_overflows_raises_and_keeps_the_state(cls):
+    estimator, twin = cls(2), cls(2)
+    for e in (estimator, twin):
+        e.reset(0.0, [0.1, 0.2], [0.3, 0.4])
+        e.update(1e-3, [0.2, 0.1], [0.3, 0.5], [0.0, 0.0])
+    huge = np.array([1e307, 0.0])  # finite, but its difference over 1 ms is not
+    with pytest.raises(EstimationError, match=f"{cls.name}: the estimate at t = 0.002 s"):
+        estimator.update(2e-3, huge, huge, np.zeros(2))
+    for t in (2e-3, 3.5e-3):
+        np.testing.assert_array_equal(
+            estimator.update(t, [0.3, 0.1], [0.2, 0.6], np.zeros(2)).x,
+            twin.update(t, [0.3, 0.1], [0.2, 0.6], np.zeros(2)).x,
+        )
