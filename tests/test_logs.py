@@ -3,6 +3,7 @@ clear error (file, line, column) for every defect of a log."""
 
 from __future__ import annotations
 
+import gc
 import re
 import warnings
 
@@ -131,6 +132,7 @@ def test_chunked_reading_equals_whole_reading(tmp_path, data):
     assert [len(chunk) for chunk in chunks] == [3, 3, 3, 1] == again
     assert [chunk.first for chunk in chunks] == [2, 5, 8, 11]  # header on line 1
     assert progress == sorted(progress) and progress[-1] == path.stat().st_size
+    assert progress[0] < path.stat().st_size / 2  # the first chunk came before the file's end
     for field in ("t", "y1", "y2", "u", "qd"):
         joined = np.concatenate([getattr(chunk, field) for chunk in chunks])
         np.testing.assert_array_equal(joined, getattr(whole, field))
@@ -190,6 +192,15 @@ def test_exception_inside_estimate_writer_leaves_nothing(tmp_path):
             out.write([0.0], np.zeros((1, 4, 3)))
             raise RuntimeError("stop")
     assert list(tmp_path.iterdir()) == []  # neither the file nor its temporary file
+
+
+def test_abandoned_estimate_writer_leaves_nothing(tmp_path):
+    out = EstimateWriter(tmp_path / "est.csv", NAMES)
+    out.write([0.0], np.zeros((1, 4, 3)))
+    assert len(list(tmp_path.iterdir())) == 1  # the temporary file
+    del out
+    gc.collect()
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_exception_keeps_the_previous_file(tmp_path):
@@ -278,7 +289,7 @@ def test_header_without_t(tmp_path, data):
     _expect(
         _write_text(tmp_path, "".join(lines)),
         r", line 1 \(header\): no column t \(sample time \[s\]\); expected t and q1_J, q2_J, "
-        r"u_J, qd_J for each joint J of shoulder, elbow, wrist",
+        r"u_J \(optional: qd_J\) for each joint J of shoulder, elbow, wrist",
     )
 
 
@@ -289,8 +300,8 @@ def test_missing_joint_columns_are_listed(tmp_path, data):
     text = "".join(",".join(line.strip().split(",")[k] for k in keep) + "\n" for line in lines)
     _expect(
         _write_text(tmp_path, text),
-        r", line 1 \(header\): missing columns q2_elbow, u_wrist; expected t and q1_J, q2_J, u_J,"
-        r" qd_J \(optional: qd_J\) for each joint J of shoulder, elbow, wrist",
+        r", line 1 \(header\): missing columns q2_elbow, u_wrist; expected t and q1_J, q2_J, u_J"
+        r" \(optional: qd_J\) for each joint J of shoulder, elbow, wrist",
     )
 
 

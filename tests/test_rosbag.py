@@ -149,6 +149,25 @@ def test_motor_topic_at_another_rate_is_aligned_by_stamp(tmp_path, data):
     np.testing.assert_array_equal(np.concatenate([c.u for c in chunks]), data["u"][motor])
 
 
+def test_motor_topic_that_ends_early_is_held_within_bounded_memory(tmp_path, data, monkeypatch):
+    import flexobs.io.rosbag as rosbag
+
+    # Link messages wait for a motor message of their stamp at most this many messages.
+    monkeypatch.setattr(rosbag, "_MAX_PENDING", 2)
+    link_stamps = [10 * MS + k * MS for k in range(10)]
+    motor_stamps = [10 * MS, 11 * MS, 12 * MS]  # the motor topic stops at 12 ms
+    messages = [(LINK, s, _message(s, NAMES, data["y1"][k])) for k, s in enumerate(link_stamps)]
+    messages += [
+        (MOTOR, s, _message(s, NAMES, data["y2"][k], data["u"][k]))
+        for k, s in enumerate(motor_stamps)
+    ]
+    log = read_log(_write_messages(tmp_path / "bag", messages), NAMES, chunk_size=3)
+    paired = [0, 1, 2, 2, 2, 2, 2, 2, 2, 2]  # the last motor message held
+    np.testing.assert_array_equal(log.y2, data["y2"][paired])
+    np.testing.assert_array_equal(log.u, data["u"][paired])
+    np.testing.assert_array_equal(log.t, _seconds(link_stamps))
+
+
 def test_custom_topic_names(tmp_path, data):
     bag = write_bag(tmp_path / "bag", NAMES, data["t"], data["y1"], data["y2"], data["u"],
                     link_topic="/arm/q", motor_topic="/arm/theta")  # fmt: skip

@@ -527,12 +527,12 @@ class _CsvTable:
         if repeated:
             raise LogError(f"{where}: repeated columns {', '.join(repeated)}")
         joints = ", ".join(self.names)
-        pattern = ", ".join(f"{prefix}_J" for prefix in prefixes)
+        required = ", ".join(f"{prefix}_J" for prefix in prefixes if prefix not in optional)
+        extra = ", ".join(f"{prefix}_J" for prefix in optional)
+        expected = f"t and {required}{f' (optional: {extra})' if optional else ''} for each "
+        expected += f"joint J of {joints}"
         if "t" not in header:
-            raise LogError(
-                f"{where}: no column t (sample time [s]); expected t and {pattern} for each "
-                f"joint J of {joints}"
-            )
+            raise LogError(f"{where}: no column t (sample time [s]); expected {expected}")
         index = {name: k for k, name in enumerate(header)}
         for name in header:
             for prefix in prefixes:
@@ -557,19 +557,12 @@ class _CsvTable:
             self.present.append(prefix)
         missing = [
             f"{prefix}_{joint}"
-            for prefix in self.present + [p for p in prefixes if p not in optional]
+            for prefix in self.present
             for joint in self.names
             if f"{prefix}_{joint}" not in index
         ]
-        missing = list(dict.fromkeys(missing))
         if missing:
-            expected = pattern + (
-                f" (optional: {', '.join(p + '_J' for p in optional)})" if optional else ""
-            )
-            raise LogError(
-                f"{where}: missing columns {', '.join(missing)}; expected t and {expected} for "
-                f"each joint J of {joints}"
-            )
+            raise LogError(f"{where}: missing columns {', '.join(missing)}; expected {expected}")
         self.columns = ["t"] + [
             f"{prefix}_{joint}" for prefix in self.present for joint in self.names
         ]
@@ -583,7 +576,7 @@ class _CsvTable:
         line = self.header_line
         ncols = len(self.header)
         last_t, last_line = -math.inf, 0
-        cells: list[list[str]] = []
+        texts: list[str] = []
         lines: list[int] = []
         rows = 0
         raw = b""
@@ -594,13 +587,13 @@ class _CsvTable:
                 self.done += len(raw)
                 text = self._decode(raw, line).strip()
                 if text:
-                    row = text.split(",")
-                    if len(row) != ncols:
-                        raise self._row_length_error(line, len(row), raw)
-                    cells.append(row)
+                    count = text.count(",") + 1
+                    if count != ncols:
+                        raise self._row_length_error(line, count, raw)
+                    texts.append(text)
                     lines.append(line)
-            if cells and (len(cells) == chunk_size or not raw):
-                values = self._convert(cells, lines)
+            if texts and (len(texts) == chunk_size or not raw):
+                values = self._convert(texts, lines)
                 t = values[:, 0]
                 steps = np.diff(t, prepend=last_t)
                 if not np.all(steps > 0.0):
@@ -616,7 +609,7 @@ class _CsvTable:
                 last_t, last_line = float(t[-1]), lines[-1]
                 rows += len(lines)
                 yield lines[0], values
-                cells, lines = [], []
+                texts, lines = [], []
             if not raw:
                 break
         if rows == 0:
@@ -637,11 +630,15 @@ class _CsvTable:
             )
         return LogError(f"{where}: {count} values for {ncols} columns, {count - ncols} too many")
 
-    def _convert(self, cells: list[list[str]], lines: list[int]) -> np.ndarray:
-        text = np.array(cells)[:, self.used]
+    def _convert(self, texts: list[str], lines: list[int]) -> np.ndarray:
+        """The used columns of the rows ``texts`` (of the right length) as floats."""
         try:
-            values = text.astype(float)
+            values = np.loadtxt(
+                texts, delimiter=",", usecols=self.used, comments=None, ndmin=2, dtype=float
+            )
         except ValueError:
+            # Python's reading finds the cell at fault (or reads what numpy's would not).
+            cells = [text.split(",") for text in texts]
             error = _locate_number_error(self.path, self.header, self.used, cells, lines)
             if error is not None:
                 raise error from None
@@ -649,9 +646,10 @@ class _CsvTable:
         finite = np.isfinite(values)
         if not finite.all():
             row, column = (int(i) for i in np.argwhere(~finite)[0])
+            reading = texts[row].split(",")[self.used[column]].strip()
             raise LogError(
                 f"{self.path}, line {lines[row]}, column {self.columns[column]}: "
-                f"{text[row, column].strip()} is not a finite reading"
+                f"{reading} is not a finite reading"
             )
         return values
 
