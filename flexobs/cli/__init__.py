@@ -16,6 +16,7 @@ import os
 import sys
 
 from ..errors import FlexobsError
+from .estimate import add_estimate_parser
 from .examples import add_example_parsers
 from .replay import add_replay_parser
 from .robots import add_info_parser, add_robots_parser
@@ -45,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_robots_parser(subparsers)
     add_simulate_parser(subparsers)
     add_replay_parser(subparsers)
+    add_estimate_parser(subparsers)
     add_example_parsers(subparsers)
     return parser
 

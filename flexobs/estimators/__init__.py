@@ -5,11 +5,42 @@
 - :mod:`.observer`: observer (10) of the paper, as a right-hand side that any integrator (an ODE
   solver, a sampled-data update, a pass over a log) can use;
 - :mod:`.literal`: the same observer written term by term, the benchmark baseline and an
-  independent check.
+  independent check;
+- :mod:`.streaming`: the interface every estimator shares (``reset`` once, ``update`` per
+  sample);
+- :mod:`.discrete`: observer (10) on sampled measurements, and its largest stable period;
+- :mod:`.baselines`: finite differences with a low-pass filter, a linear high-gain observer;
+- :mod:`.ekf`: an extended Kalman filter on the elastic-joint model;
+- :mod:`.catalogue`: every estimator by name, gain presets and defaults per robot;
+- :mod:`.offline`: an estimator over a recorded log, in bounded memory.
 """
 
+from .baselines import FiniteDifference, HighGainObserver
+from .catalogue import ESTIMATORS, GAIN_PRESETS, default_gains, make_estimator
+from .discrete import SamplePeriodWarning, StreamingObserver, max_sample_period
 from .gains import EXAMPLE2_CASES, ObserverGains, ObserverMatrices
 from .literal import LiteralObserver
 from .observer import Observer
+from .offline import EstimationRun, estimate_log
+from .streaming import Estimate, StreamingEstimator
 
-__all__ = ["EXAMPLE2_CASES", "LiteralObserver", "Observer", "ObserverGains", "ObserverMatrices"]
+__all__ = [
+    "ESTIMATORS",
+    "EXAMPLE2_CASES",
+    "GAIN_PRESETS",
+    "Estimate",
+    "EstimationRun",
+    "FiniteDifference",
+    "HighGainObserver",
+    "LiteralObserver",
+    "Observer",
+    "ObserverGains",
+    "ObserverMatrices",
+    "SamplePeriodWarning",
+    "StreamingEstimator",
+    "StreamingObserver",
+    "default_gains",
+    "estimate_log",
+    "make_estimator",
+    "max_sample_period",
+]
