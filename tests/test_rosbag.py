@@ -297,6 +297,34 @@ def test_unreadable_bag(tmp_path):
         read_log(path, NAMES)
 
 
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
+def test_bag_cut_short(tmp_path, data, storage):
+    bag = write_bag(tmp_path / "bag", NAMES, data["t"], data["y1"], data["y2"], data["u"],
+                    storage=storage)  # fmt: skip
+    storage_file = next(p for p in bag.iterdir() if p.suffix != ".yaml")
+    with open(storage_file, "r+b") as file:
+        file.truncate(storage_file.stat().st_size // 2)
+    with pytest.raises(LogError, match=re.escape(f"{bag}: ")) as caught:
+        read_log(bag, NAMES)
+    assert "\n" not in str(caught.value)
+
+
+def test_damaged_metadata_is_one_line(tmp_path):
+    (tmp_path / "bag").mkdir()
+    (tmp_path / "bag" / "metadata.yaml").write_text("rosbag2_bagfile_information: [\n")
+    with pytest.raises(
+        LogError, match=re.escape(f"{tmp_path / 'bag'}: not a readable ROS 2 bag")
+    ) as caught:
+        read_log(tmp_path / "bag", NAMES)
+    assert "\n" not in str(caught.value)
+
+
+def test_reader_refuses_one_topic_for_both(tmp_path, data):
+    bag = write_bag(tmp_path / "bag", NAMES, data["t"], data["y1"], data["y2"], data["u"])
+    with pytest.raises(ArgumentError, match="link_topic and motor_topic are both '/motor/"):
+        read_log(bag, NAMES, link_topic=MOTOR)
+
+
 def test_storage_plugins_are_both_written(tmp_path, data):
     for storage, suffix in (("sqlite3", ".db3"), ("mcap", ".mcap")):
         bag = write_bag(tmp_path / storage, NAMES, data["t"], data["y1"], data["y2"], data["u"],

@@ -5,7 +5,8 @@ Log CSV
 -------
 Plain text, UTF-8, comma-separated, one sample per line:
 
-- Lines that start with ``#`` before the header are comments; blank lines are skipped anywhere.
+- Lines that start with ``#`` before the header are comments (after it, such a line is a bad
+  row); blank lines are skipped anywhere. A UTF-8 byte-order mark and CRLF line ends are read.
 - The header names the columns; their order is free:
 
   ``t``

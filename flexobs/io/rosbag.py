@@ -17,9 +17,10 @@ Alignment of the two topics. Each link message makes one sample. It is paired wi
 message of the same stamp when there is one, otherwise with the latest motor message stamped
 before it (its values held, as a zero-order hold). Link messages stamped before the first motor
 message are dropped (:attr:`BagReader.dropped` counts them). Stamps must increase strictly on
-each topic. Messages are read in the bag's order; a link message waits for the motor message
-of its stamp until a motor message stamped at or after it arrives, the bag ends, or 10000 later
-link messages have arrived, so memory stays bounded.
+each topic. Messages are read in the bag's (recording) order; a link message waits for the
+motor message of its stamp until a motor message stamped at or after it arrives or the bag ends.
+Memory stays bounded: at most 10000 link messages wait (the oldest is then paired with what has
+arrived) and at most 10000 motor messages are kept.
 
 Errors are :class:`~flexobs.errors.LogError`, naming the bag, the topic, the message's index on
 its topic (0-based) and the joint.
@@ -34,7 +35,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
-from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
 from ..errors import ArgumentError, LogError
@@ -67,12 +68,25 @@ def _types():
     return _typestore
 
 
+def _one_line(exc: BaseException) -> str:
+    """An exception's message on one line."""
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
 def _stamp_ns(stamp) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def _stamp_seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
+
+
+def _check_topics(link_topic, motor_topic) -> None:
+    for label, topic in (("link_topic", link_topic), ("motor_topic", motor_topic)):
+        if not isinstance(topic, str) or not topic.startswith("/"):
+            raise ArgumentError(f"{label} is {topic!r}, expected a topic name such as '/a/b'")
+    if link_topic == motor_topic:
+        raise ArgumentError(f"link_topic and motor_topic are both {link_topic!r}")
 
 
 def write_bag(
@@ -129,11 +143,7 @@ def write_bag(
     u = _as_samples(u, shape, "u")
     if storage not in STORAGES:
         raise ArgumentError(f"storage is {storage!r}, expected one of {sorted(STORAGES)}")
-    for label, topic in (("link_topic", link_topic), ("motor_topic", motor_topic)):
-        if not isinstance(topic, str) or not topic.startswith("/"):
-            raise ArgumentError(f"{label} is {topic!r}, expected a topic name such as '/a/b'")
-    if link_topic == motor_topic:
-        raise ArgumentError(f"link_topic and motor_topic are both {link_topic!r}")
+    _check_topics(link_topic, motor_topic)
     if t.size and t[0] < 0.0:
         raise ArgumentError(f"t[0] is {t[0]!r}, expected a time of at least 0 s for a bag")
     path = Path(path)
@@ -163,7 +173,7 @@ def write_bag(
                     writer.write(connection, stamp, types.serialize_cdr(message, JOINT_STATE))
     except (WriterError, OSError) as exc:
         shutil.rmtree(path, ignore_errors=True)
-        raise LogError(f"{path}: the bag cannot be written ({exc})") from exc
+        raise LogError(f"{path}: the bag cannot be written ({_one_line(exc)})") from exc
     except BaseException:
         shutil.rmtree(path, ignore_errors=True)
         raise
@@ -191,6 +201,7 @@ class BagReader(LogReader):
         chunk_size=4096,
     ) -> None:
         super().__init__(path, joint_names, joint_types, chunk_size)
+        _check_topics(link_topic, motor_topic)
         self.link_topic = link_topic
         self.motor_topic = motor_topic
         self._done = 0
@@ -200,8 +211,8 @@ class BagReader(LogReader):
             reader.open()
         except FileNotFoundError:
             raise LogError(f"{self.path}: no such file or folder") from None
-        except (ReaderError, OSError, ValueError, KeyError) as exc:
-            raise LogError(f"{self.path}: not a readable ROS 2 bag ({exc})") from exc
+        except Exception as exc:  # whatever the storage's reader raises on a damaged bag
+            raise LogError(f"{self.path}: not a readable ROS 2 bag ({_one_line(exc)})") from exc
         self._reader = reader
         try:
             self._find_topics()
@@ -304,9 +315,19 @@ class BagReader(LogReader):
                 first=block[0][0],
             )
 
+        messages = self._reader.messages(connections=connections)
         try:
-            messages = self._reader.messages(connections=connections)
-            for connection, _, raw in messages:
+            while True:
+                try:
+                    item = next(messages, None)
+                except Exception as exc:  # a damaged storage file, whatever its reader raises
+                    raise LogError(
+                        f"{self.path}: the bag cannot be read after {self._done} messages "
+                        f"({_one_line(exc)}); is it cut short?"
+                    ) from exc
+                if item is None:
+                    break
+                connection, _, raw = item
                 topic = connection.topic
                 index = counts[topic]
                 counts[topic] += 1
@@ -315,7 +336,8 @@ class BagReader(LogReader):
                     message = types.deserialize_cdr(raw, connection.msgtype)
                 except Exception as exc:  # a corrupt message, whatever rosbags raises
                     raise LogError(
-                        f"{self.path}: message {index} on {topic} cannot be decoded ({exc})"
+                        f"{self.path}: message {index} on {topic} cannot be decoded "
+                        f"({_one_line(exc)})"
                     ) from exc
                 stamp = _stamp_ns(message.header.stamp)
                 previous = last_stamp[topic]
@@ -359,8 +381,8 @@ class BagReader(LogReader):
                 self._degrees.check(np.hstack([block.y1, block.y2]))
                 yielded += len(block)
                 yield block
-        except (ReaderError, OSError) as exc:
-            raise LogError(f"{self.path}: reading the bag failed ({exc})") from exc
+        finally:
+            messages.close()
         if yielded == 0:
             dropped = f", {self.dropped} of them before the first motor message"
             raise LogError(
