@@ -43,7 +43,9 @@ def add_estimate_parser(subparsers) -> argparse.ArgumentParser:
         "and torques, sample by sample as in a control loop, and write the estimated "
         "positions and velocities (t, q1_J, dq1_J, q2_J, dq2_J) to an estimate CSV.",
     )
-    parser.add_argument("log", metavar="LOG", help="a log CSV, or a ROS 2 bag (folder, .db3 or .mcap)")
+    parser.add_argument(
+        "log", metavar="LOG", nargs="?", help="a log CSV, or a ROS 2 bag (folder, .db3 or .mcap)"
+    )
     add_robot_options(parser, positional=False)
     parser.add_argument("--out", metavar="EST.csv", required=True, help="the estimate CSV to write")
     parser.add_argument(
@@ -112,8 +114,48 @@ def add_estimate_parser(subparsers) -> argparse.ArgumentParser:
                      help="spectral density of the model error on q1'' [(rad/s²)²·s] (default 1)")  # fmt: skip
     ekf.add_argument("--torque-noise", type=positive_number, nargs="+", metavar="Q",
                      help="spectral density of the torque error [(N·m)²·s] (default 1e-2)")  # fmt: skip
+    # Options of one value per joint take every word up to the next option, LOG included when
+    # it follows them (``--stiffness 1e4 LOG``): they accept any word here and
+    # :func:`_take_log_back` returns a trailing non-number to LOG.
+    for action in parser._actions:
+        if action.dest in _PER_JOINT_OPTIONS:
+            action.type = _number_or_word
     parser.set_defaults(handler=run_estimate)
     return parser
+
+
+#: Options that take one value per joint (nargs="+").
+_PER_JOINT_OPTIONS = (
+    "stiffness", "rotor_inertia", "cutoff", "motor_cutoff", "bandwidth", "motor_bandwidth",
+    "link_noise", "motor_noise", "acceleration_noise", "torque_noise",
+)  # fmt: skip
+
+
+def _number_or_word(text: str):
+    """argparse type: a positive number, or the word itself (LOG after a per-joint option)."""
+    try:
+        return positive_number(text)
+    except argparse.ArgumentTypeError:
+        return text
+
+
+def _take_log_back(args: argparse.Namespace) -> None:
+    """Move a LOG swallowed by a per-joint option back to ``args.log``; refuse other words."""
+    for name in _PER_JOINT_OPTIONS:
+        values = getattr(args, name)
+        if values is None:
+            continue
+        words = [value for value in values if isinstance(value, str)]
+        option = "--" + name.replace("_", "-")
+        if words and args.log is None and values[-1] == words[-1] and len(words) == 1:
+            args.log = values.pop()
+            if not values:
+                raise ArgumentError(f"{option} needs at least one value before LOG")
+            continue
+        if words:
+            raise ArgumentError(f"{option}: expected a positive number, got {words[0]!r}")
+    if args.log is None:
+        raise ArgumentError("LOG is needed: a log CSV or a ROS 2 bag")
 
 
 def _values(values):
@@ -155,6 +197,7 @@ def run_estimate(args: argparse.Namespace) -> int:
     from ..estimators.offline import estimate_log
     from ..io.logs import read_estimates
 
+    _take_log_back(args)
     if args.robot is None:
         raise ArgumentError("--robot ROBOT is needed: a robot name or a URDF file")
     out = check_output_file(args.out, "--out")
