@@ -6,9 +6,12 @@ robots" on Pinocchio models of the rigid links. It is grouped by concept, and da
 
     flexobs.model        ElasticRobot, URDF and elastic-parameter files, the robot registry
                          (also flexobs.models), references qd(t)
-    flexobs.io           SimulationResult files
-    flexobs.estimators   observer (10), its gains (17), a literal baseline
-    flexobs.simulation   controllers, the closed loop, simulate, the integrator choice
+    flexobs.io           SimulationResult files, logs (CSV, ROS 2 bags), estimate CSVs
+    flexobs.sensors      encoder quantization, noise, delay; the sensor TOML
+    flexobs.estimators   observer (10), its gains (17), its sampled form, the baselines
+                         (finite differences, high-gain observer, EKF), estimation of logs
+    flexobs.simulation   controllers, the closed loop, simulate, the integrator choice, and
+                         sampled-data runs recorded through sensors
     flexobs.viewer       meshcat replay
     flexobs.paper        the paper's examples (also flexobs.examples), reproduction, figures
     flexobs.cli          the ``flexobs`` command
@@ -18,24 +21,42 @@ The public API is at the top level (``flexobs.Observer``, ``flexobs.simulate``, 
 
 import sys
 
-from . import estimators, io, model, paper, simulation
+from . import estimators, io, model, paper, sensors, simulation
 from .errors import (
     ArgumentError,
     ArgumentTypeError,
+    EstimationError,
     FlexobsError,
     GainError,
+    LogError,
     MeshNotFoundError,
     ModelError,
     ParameterError,
     ReplayError,
     ReplayOutputError,
     ResultFileError,
+    SampleError,
+    SensorError,
     ShapeError,
     SimulationError,
     URDFError,
 )
+from .estimate_figures import plot_estimates
+from .estimators import (
+    ESTIMATORS,
+    Estimate,
+    ExtendedKalmanFilter,
+    FiniteDifference,
+    HighGainObserver,
+    StreamingEstimator,
+    StreamingObserver,
+    estimate_log,
+    make_estimator,
+    max_sample_period,
+)
 from .estimators.gains import ObserverGains, ObserverMatrices
 from .estimators.observer import Observer
+from .io.logs import read_estimates, read_log, write_log
 from .io.results import SimulationResult, load_result
 from .model import registry as models
 from .model.reference import (
@@ -47,6 +68,7 @@ from .model.reference import (
 )
 from .model.robot import ElasticRobot
 from .paper import examples
+from .sensors import JointSensors, Sensors
 from .simulation.closed_loop import ClosedLoop, simulate
 from .simulation.controller import (
     Controller,
@@ -54,6 +76,7 @@ from .simulation.controller import (
     TrackingController,
     ZeroController,
 )
+from .simulation.sampled import SensorRun, record
 from .viewer import ReplayScene, build_scene, replay
 
 # The 0.1 module paths keep working: ``import flexobs.models``, ``from flexobs.observer import
@@ -80,6 +103,16 @@ for _name, _module in _MOVED_MODULES.items():
     globals().setdefault(_name, _module)  # so that ``import flexobs.plots`` binds flexobs.plots
 del _name, _module
 
+
+def __getattr__(name: str):
+    """``flexobs.write_bag`` on first use, so that ``rosbags`` loads only when bags are used."""
+    if name == "write_bag":
+        from .io.rosbag import write_bag
+
+        return write_bag
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 from . import cli  # noqa: E402 - the command line, last: it uses everything above
 
 __version__ = "0.2.0.dev0"
@@ -91,10 +124,18 @@ __all__ = [
     "ClosedLoop",
     "ConstantReference",
     "Controller",
+    "ESTIMATORS",
     "ElasticRobot",
+    "Estimate",
+    "EstimationError",
+    "ExtendedKalmanFilter",
     "FeedforwardController",
+    "FiniteDifference",
     "FlexobsError",
     "GainError",
+    "HighGainObserver",
+    "JointSensors",
+    "LogError",
     "MeshNotFoundError",
     "ModelError",
     "Observer",
@@ -106,24 +147,40 @@ __all__ = [
     "ReplayOutputError",
     "ReplayScene",
     "ResultFileError",
+    "SampleError",
     "SampledReference",
+    "SensorError",
+    "SensorRun",
+    "Sensors",
     "ShapeError",
     "SigmoidReference",
     "SimulationError",
     "SimulationResult",
+    "StreamingEstimator",
+    "StreamingObserver",
     "TrackingController",
     "URDFError",
     "ZeroController",
     "build_scene",
     "cli",
+    "estimate_log",
     "estimators",
     "examples",
     "io",
     "load_result",
+    "make_estimator",
+    "max_sample_period",
     "model",
     "models",
     "paper",
+    "plot_estimates",
+    "read_estimates",
+    "read_log",
+    "record",
     "replay",
+    "sensors",
     "simulate",
     "simulation",
+    "write_bag",
+    "write_log",
 ]

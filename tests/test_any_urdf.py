@@ -20,7 +20,7 @@ ROBOTS = {
     # The Panda's finger joint is prismatic [N/m, kg] (the second finger mimics it and is
     # frozen).
     "panda": ([1e4, 1e4, 1e4, 1e4, 3e3, 3e3, 3e3, 2e3], [0.5, 0.5, 0.5, 0.5, 0.1, 0.1, 0.1, 0.05]),
-}  # fmt: skip
+}
 
 
 def _recorded(name, tmp_path, sensors):
@@ -44,8 +44,19 @@ def _recorded(name, tmp_path, sensors):
 
 
 def _estimate(name, robot, log, stiffness, rotor_inertia, out, *extra):
-    argv = ["estimate", "--robot", name, "--stiffness", *map(str, stiffness),
-            "--rotor-inertia", *map(str, rotor_inertia), str(log), "--out", str(out), *extra]  # fmt: skip
+    argv = [
+        "estimate",
+        "--robot",
+        name,
+        "--stiffness",
+        *map(str, stiffness),
+        "--rotor-inertia",
+        *map(str, rotor_inertia),
+        str(log),
+        "--out",
+        str(out),
+        *extra,
+    ]
     assert main(argv) == 0
     return read_estimates(out, robot.joint_names)
 
@@ -78,7 +89,8 @@ def test_quantized_encoders_on_an_example_robot_data_arm(name, tmp_path):
     true_t, true_x = read_estimates(truth, robot.joint_names)
     late = true_t >= SKIP
     for estimator, bound in (("observer", 0.4), ("finite-difference", 0.045)):
-        t, x = _estimate(name, robot, log, stiffness, rotor_inertia, tmp_path / "e.csv",
-                         "--estimator", estimator)  # fmt: skip
+        t, x = _estimate(
+            name, robot, log, stiffness, rotor_inertia, tmp_path / "e.csv", "--estimator", estimator
+        )
         rms = np.sqrt(np.mean((x[late, 1] - true_x[late, 1]) ** 2, axis=0))
         assert rms.max() < bound, (estimator, rms)

@@ -1,4 +1,5 @@
-"""``flexobs estimate``: logs written by the sensor model in, true velocities out; bad logs refused."""
+"""``flexobs estimate``: logs written by the sensor model in, true velocities out; bad logs
+refused."""
 
 from __future__ import annotations
 

@@ -82,9 +82,7 @@ def _errors(continuous_run, method, strides, jitter=None):
 
 
 @pytest.mark.parametrize("method", ["ab2", "rk4"])
-def test_streaming_observer_converges_to_the_continuous_one_at_second_order(
-    continuous_run, method
-):
+def test_streaming_observer_converges_to_the_continuous_one_at_second_order(continuous_run, method):
     # Periods 4, 2, 1, 0.5 ms. The controller's torque is a continuous signal here, so the
     # first-order torque hold is the faithful one. Both methods are second order: the
     # measurements are known only at the samples and interpolated linearly (RK4 with a much

@@ -73,11 +73,17 @@ def add_estimate_parser(subparsers) -> argparse.ArgumentParser:
     bags = parser.add_argument_group("ROS 2 bags")
     from ..io.logs import DEFAULT_LINK_TOPIC, DEFAULT_MOTOR_TOPIC
 
-    bags.add_argument("--link-topic", default=DEFAULT_LINK_TOPIC,
-                      help=f"JointState topic of the link encoders (default {DEFAULT_LINK_TOPIC})")  # fmt: skip
-    bags.add_argument("--motor-topic", default=DEFAULT_MOTOR_TOPIC,
-                      help="JointState topic of the motor encoders, positions and efforts "
-                      f"(default {DEFAULT_MOTOR_TOPIC})")  # fmt: skip
+    bags.add_argument(
+        "--link-topic",
+        default=DEFAULT_LINK_TOPIC,
+        help=f"JointState topic of the link encoders (default {DEFAULT_LINK_TOPIC})",
+    )
+    bags.add_argument(
+        "--motor-topic",
+        default=DEFAULT_MOTOR_TOPIC,
+        help="JointState topic of the motor encoders, positions and efforts "
+        f"(default {DEFAULT_MOTOR_TOPIC})",
+    )
     observer = parser.add_argument_group("observer (--estimator observer)")
     observer.add_argument(
         "--gains",
@@ -86,34 +92,78 @@ def add_estimate_parser(subparsers) -> argparse.ArgumentParser:
         "'flexobs simulate --help'); default: example1 for elastic_pendulum, example2-case1 "
         "for puma560, paper for every other robot",
     )
-    observer.add_argument("--method", choices=("ab2", "rk4"),
-                          help="discretisation: ab2 (default; one evaluation of (10) per sample) "
-                          "or rk4 (four)")  # fmt: skip
-    observer.add_argument("--torque-hold", choices=("zero-order", "first-order"),
-                          help="the torque between samples: held (default, a digital "
-                          "controller's) or linear (a sampled continuous signal)")  # fmt: skip
+    observer.add_argument(
+        "--method",
+        choices=("ab2", "rk4"),
+        help="discretisation: ab2 (default; one evaluation of (10) per sample) or rk4 (four)",
+    )
+    observer.add_argument(
+        "--torque-hold",
+        choices=("zero-order", "first-order"),
+        help="the torque between samples: held (default, a digital "
+        "controller's) or linear (a sampled continuous signal)",
+    )
     per_joint = "one value, or one per joint in joint order"
     fd = parser.add_argument_group("finite differences (--estimator finite-difference)")
-    fd.add_argument("--cutoff", type=positive_number, nargs="+", metavar="HZ",
-                    help=f"low-pass cut-off of the link velocity [Hz], {per_joint} (default 20)")  # fmt: skip
-    fd.add_argument("--motor-cutoff", type=positive_number, nargs="+", metavar="HZ",
-                    help=f"the same for the motor velocity [Hz] (default: --cutoff)")  # fmt: skip
+    fd.add_argument(
+        "--cutoff",
+        type=positive_number,
+        nargs="+",
+        metavar="HZ",
+        help=f"low-pass cut-off of the link velocity [Hz], {per_joint} (default 20)",
+    )
+    fd.add_argument(
+        "--motor-cutoff",
+        type=positive_number,
+        nargs="+",
+        metavar="HZ",
+        help="the same for the motor velocity [Hz] (default: --cutoff)",
+    )
     hg = parser.add_argument_group("high-gain observer (--estimator high-gain)")
-    hg.add_argument("--bandwidth", type=positive_number, nargs="+", metavar="RAD/S",
-                    help=f"double pole of the link observers [rad/s], {per_joint} (default 100)")  # fmt: skip
-    hg.add_argument("--motor-bandwidth", type=positive_number, nargs="+", metavar="RAD/S",
-                    help="the same for the motor observers [rad/s] (default: --bandwidth)")  # fmt: skip
+    hg.add_argument(
+        "--bandwidth",
+        type=positive_number,
+        nargs="+",
+        metavar="RAD/S",
+        help=f"double pole of the link observers [rad/s], {per_joint} (default 100)",
+    )
+    hg.add_argument(
+        "--motor-bandwidth",
+        type=positive_number,
+        nargs="+",
+        metavar="RAD/S",
+        help="the same for the motor observers [rad/s] (default: --bandwidth)",
+    )
     ekf = parser.add_argument_group("extended Kalman filter (--estimator ekf)")
-    ekf.add_argument("--link-noise", type=positive_number, nargs="+", metavar="RAD",
-                     help="standard deviation of the link-encoder readings [rad or m] "
-                     "(default 1e-4)")  # fmt: skip
-    ekf.add_argument("--motor-noise", type=positive_number, nargs="+", metavar="RAD",
-                     help="standard deviation of the motor-encoder readings, link side "
-                     "[rad or m] (default 1e-5)")  # fmt: skip
-    ekf.add_argument("--acceleration-noise", type=positive_number, nargs="+", metavar="Q",
-                     help="spectral density of the model error on q1'' [(rad/s²)²·s] (default 1)")  # fmt: skip
-    ekf.add_argument("--torque-noise", type=positive_number, nargs="+", metavar="Q",
-                     help="spectral density of the torque error [(N·m)²·s] (default 1e-2)")  # fmt: skip
+    ekf.add_argument(
+        "--link-noise",
+        type=positive_number,
+        nargs="+",
+        metavar="RAD",
+        help="standard deviation of the link-encoder readings [rad or m] (default 1e-4)",
+    )
+    ekf.add_argument(
+        "--motor-noise",
+        type=positive_number,
+        nargs="+",
+        metavar="RAD",
+        help="standard deviation of the motor-encoder readings, link side "
+        "[rad or m] (default 1e-5)",
+    )
+    ekf.add_argument(
+        "--acceleration-noise",
+        type=positive_number,
+        nargs="+",
+        metavar="Q",
+        help="spectral density of the model error on q1'' [(rad/s²)²·s] (default 1)",
+    )
+    ekf.add_argument(
+        "--torque-noise",
+        type=positive_number,
+        nargs="+",
+        metavar="Q",
+        help="spectral density of the torque error [(N·m)²·s] (default 1e-2)",
+    )
     # Options of one value per joint take every word up to the next option, LOG included when
     # it follows them (``--stiffness 1e4 LOG``): they accept any word here and
     # :func:`_take_log_back` returns a trailing non-number to LOG.
@@ -126,9 +176,17 @@ def add_estimate_parser(subparsers) -> argparse.ArgumentParser:
 
 #: Options that take one value per joint (nargs="+").
 _PER_JOINT_OPTIONS = (
-    "stiffness", "rotor_inertia", "cutoff", "motor_cutoff", "bandwidth", "motor_bandwidth",
-    "link_noise", "motor_noise", "acceleration_noise", "torque_noise",
-)  # fmt: skip
+    "stiffness",
+    "rotor_inertia",
+    "cutoff",
+    "motor_cutoff",
+    "bandwidth",
+    "motor_bandwidth",
+    "link_noise",
+    "motor_noise",
+    "acceleration_noise",
+    "torque_noise",
+)
 
 
 def _number_or_word(text: str):
@@ -185,8 +243,10 @@ def estimator_from_options(args: argparse.Namespace, robot):
         from .simulate import read_gains_file
 
         gains = read_gains_file(gains)
-    options = {name: _values(value) if isinstance(value, list) else value
-               for name, value in options.items()}  # fmt: skip
+    options = {
+        name: _values(value) if isinstance(value, list) else value
+        for name, value in options.items()
+    }
     if args.estimator == "observer":
         return make_estimator("observer", robot, gains=gains, **options)
     return make_estimator(args.estimator, robot, **options)
@@ -206,9 +266,14 @@ def run_estimate(args: argparse.Namespace) -> int:
     estimator = estimator_from_options(args, robot)
     truth = None if args.truth is None else read_estimates(args.truth, robot.joint_names)
     run = estimate_log(
-        estimator, args.log, out, joint_types=robot.joint_types, keep=True,
-        link_topic=args.link_topic, motor_topic=args.motor_topic,
-    )  # fmt: skip
+        estimator,
+        args.log,
+        out,
+        joint_types=robot.joint_types,
+        keep=True,
+        link_topic=args.link_topic,
+        motor_topic=args.motor_topic,
+    )
     gains = ""
     if args.estimator == "observer" and args.gains is None:
         gains = f", gains {default_gains_name(robot)}"
@@ -222,10 +287,13 @@ def run_estimate(args: argparse.Namespace) -> int:
         from ..estimate_figures import plot_estimates
 
         written = plot_estimates(
-            run.t, run.x, plot, joint_names=robot.joint_names,
+            run.t,
+            run.x,
+            plot,
+            joint_names=robot.joint_names,
             truth=None if truth is None else _aligned(run, truth),
             title=f"{robot.name}: {estimator.name} on {args.log}",
-        )  # fmt: skip
+        )
         print(f"wrote {written}")
     return 0
 
@@ -243,7 +311,9 @@ def _report_errors(run, truth, joint_names, skip: float) -> None:
     true_t, true_x = _aligned(run, truth)
     keep = run.t >= run.t_first + skip
     if not keep.any():
-        raise ArgumentError(f"--skip {skip} s leaves no sample of the {run.t_last - run.t_first:g} s log")
+        raise ArgumentError(
+            f"--skip {skip} s leaves no sample of the {run.t_last - run.t_first:g} s log"
+        )
     error = run.x[keep] - true_x[keep]
     rms = np.sqrt(np.mean(error**2, axis=0))  # (4, n)
     print(f"RMS error after the first {skip:g} s [rad/s]:")

@@ -18,6 +18,7 @@
 from .baselines import FiniteDifference, HighGainObserver
 from .catalogue import ESTIMATORS, GAIN_PRESETS, default_gains, make_estimator
 from .discrete import SamplePeriodWarning, StreamingObserver, max_sample_period
+from .ekf import ExtendedKalmanFilter
 from .gains import EXAMPLE2_CASES, ObserverGains, ObserverMatrices
 from .literal import LiteralObserver
 from .observer import Observer
@@ -29,6 +30,7 @@ __all__ = [
     "EXAMPLE2_CASES",
     "GAIN_PRESETS",
     "Estimate",
+    "ExtendedKalmanFilter",
     "EstimationRun",
     "FiniteDifference",
     "HighGainObserver",

@@ -253,7 +253,9 @@ class StreamingObserver(StreamingEstimator):
         u_mid = self._held_torque(u)  # the mean: u at mid-period for a first-order hold
         u1 = u if first_order else self._u
         stage = self._scratch
-        observer.derivative_unchecked(t0, self._xi, self._y1, self._y2, u0 if first_order else u_mid, k[0])
+        observer.derivative_unchecked(
+            t0, self._xi, self._y1, self._y2, u0 if first_order else u_mid, k[0]
+        )
         np.multiply(k[0], 0.5 * h, out=stage)
         stage += self._xi
         observer.derivative_unchecked(mid_t, stage, self._y1_mid, self._y2_mid, u_mid, k[1])
@@ -372,7 +374,9 @@ def max_sample_period(
     if configurations is None:
         # Continuous or unlimited joints (URDF without limits: Pinocchio's ±1e308): a full
         # turn, or ±1 m for a prismatic joint.
-        half_range = np.array([1.0 if kind == "prismatic" else math.pi for kind in robot.joint_types])
+        half_range = np.array(
+            [1.0 if kind == "prismatic" else math.pi for kind in robot.joint_types]
+        )
         limited = (np.abs(robot.lower_limits) < 1e6) & (np.abs(robot.upper_limits) < 1e6)
         lower = np.where(limited, robot.lower_limits, -half_range)
         upper = np.where(limited, robot.upper_limits, half_range)

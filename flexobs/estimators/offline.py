@@ -25,6 +25,7 @@ from .streaming import StreamingEstimator
 
 __all__ = ["EstimationRun", "estimate_log"]
 
+
 @dataclass(frozen=True)
 class EstimationRun:
     """What :func:`estimate_log` did.

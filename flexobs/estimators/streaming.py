@@ -111,8 +111,10 @@ class StreamingEstimator(ABC):
 
     def __init__(self, n: int, joint_names=None) -> None:
         self.n = int(n)
-        self.joint_names = tuple(joint_names) if joint_names is not None else tuple(
-            f"joint{i + 1}" for i in range(self.n)
+        self.joint_names = (
+            tuple(joint_names)
+            if joint_names is not None
+            else tuple(f"joint{i + 1}" for i in range(self.n))
         )
         self.t: float | None = None
         self.samples = 0
@@ -155,7 +157,9 @@ class StreamingEstimator(ABC):
             start = as_vector(start.reshape(-1), 4 * self.n, "x_hat0").reshape(4, self.n)
         self._start(t0, y1, y2, start, u, self._out)
         if not math.isfinite(self._flat @ self._flat):
-            raise EstimationError(f"{self.name}: the initial estimate at t0 = {t0!r} s is not finite")
+            raise EstimationError(
+                f"{self.name}: the initial estimate at t0 = {t0!r} s is not finite"
+            )
         self.t = t0
         self.samples = 1
         return Estimate(t0, self._out.copy())
@@ -184,15 +188,15 @@ class StreamingEstimator(ABC):
             If the estimate became non-finite; the state is unchanged.
         """
         if self.t is None:
-            raise SampleError("update() before reset(): call reset(t0, y1, y2) with the first sample")
+            raise SampleError(
+                "update() before reset(): call reset(t0, y1, y2) with the first sample"
+            )
         if type(t) is not float:
             t = self._time(t)
         period = t - self.t
         if not period > 0.0:  # also catches NaN
             self._time(t)  # a non-finite t names itself
-            raise SampleError(
-                f"t = {t!r} s is not after the previous sample's t = {self.t!r} s"
-            )
+            raise SampleError(f"t = {t!r} s is not after the previous sample's t = {self.t!r} s")
         try:
             fast = (y1.shape, y2.shape, u.shape, y1.dtype, y2.dtype, u.dtype) == self._signature
         except AttributeError:
@@ -235,7 +239,9 @@ class StreamingEstimator(ABC):
         for name, value in (("y1", y1), ("y2", y2), ("u", u)):
             array = np.ascontiguousarray(value, dtype=float)
             if array.shape != (t.shape[0], self.n):
-                raise ShapeError(f"{name} has shape {array.shape}, expected ({t.shape[0]}, {self.n})")
+                raise ShapeError(
+                    f"{name} has shape {array.shape}, expected ({t.shape[0]}, {self.n})"
+                )
             arrays.append(array)
         y1, y2, u = arrays
         if t.ndim != 1 or t.shape[0] == 0:

@@ -3,12 +3,15 @@
 - :mod:`.controller`: the controllers that drive the robot along qd(t);
 - :mod:`.closed_loop`: :class:`ClosedLoop`, the joint right-hand side, and :func:`simulate`;
 - :mod:`.integrator`: the ``method="auto"`` rule, with the measurements behind it;
-- :mod:`.time_terms`: checked Chebyshev tables of the loop's time-only inputs.
+- :mod:`.time_terms`: checked Chebyshev tables of the loop's time-only inputs;
+- :mod:`.sampled`: a sampled-data run (torque held between samples) recorded through a sensor
+  model, written as a log.
 """
 
 from .closed_loop import FEEDBACK_SOURCES, ClosedLoop, simulate
 from .controller import Controller, FeedforwardController, TrackingController, ZeroController
 from .integrator import METHODS, choose_method
+from .sampled import SensorRun, record
 from .time_terms import TimeTable
 
 __all__ = [
@@ -17,9 +20,11 @@ __all__ = [
     "ClosedLoop",
     "Controller",
     "FeedforwardController",
+    "SensorRun",
     "TimeTable",
     "TrackingController",
     "ZeroController",
     "choose_method",
+    "record",
     "simulate",
 ]
