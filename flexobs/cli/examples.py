@@ -1,4 +1,10 @@
-"""``flexobs example1``, ``example2`` and ``reproduce``: the paper's simulations."""
+"""``flexobs example1``, ``example2`` and ``reproduce``: the paper's simulations.
+
+``example1`` and ``example2`` with ``--sensors FILE.toml --log LOG [--truth TRUTH.csv]`` record
+the example's run (its robot, tracking controller, reference and initial state) as a sampled-data
+loop through the sensor model and write it as a log with its reference (``qd_J`` columns),
+instead of reproducing the figures; see :func:`flexobs.cli.simulate.record_to_log`.
+"""
 
 from __future__ import annotations
 
@@ -13,6 +19,7 @@ from .options import (
     positive_number,
 )
 from .replay import add_replay_options, replay_results
+from .simulate import add_sensor_options, check_sensor_options, record_to_log
 
 __all__ = ["add_example_parsers"]
 
@@ -48,13 +55,29 @@ def _specs(args, example: int, values):
     return example1_runs(values, **options) if example == 1 else example2_runs(values, **options)
 
 
+def _record_example(args: argparse.Namespace, example: int, checked) -> int:
+    """Record the example's run through the sensors; the observer's settings play no part."""
+    from ..paper.examples import example1_setup, example2_setup
+
+    if example == 1:
+        robot, _, controller, x0, _ = example1_setup(args.p1[0])
+    else:
+        robot, _, controller, x0, _ = example2_setup(args.case[0])
+    return record_to_log(checked, robot, controller, controller.reference, x0, args.t_final)
+
+
 def _run_example(args: argparse.Namespace) -> int:
     from ..paper.reproduce import reproduce
 
+    example = 1 if args.command == "example1" else 2
+    refused = {"--replay": args.replay, "--html": args.html,
+               "--feedback": None if args.feedback == "state" else args.feedback}  # fmt: skip
+    checked = check_sensor_options(args, refused)
+    if checked is not None:
+        return _record_example(args, example, checked)
     check_output_folder(args.out, "--out")
     if args.html is not None:
         check_output_file(args.html, "--html")
-    example = 1 if args.command == "example1" else 2
     values = args.p1 if example == 1 else args.case
     specs = _specs(args, example, values)
     results = reproduce(args.out, specs, jobs=args.jobs)
@@ -99,6 +122,7 @@ def add_example_parsers(subparsers) -> None:
     _add_run_options(example2, "out/example2")
     for parser in (example1, example2):
         add_replay_options(parser)
+        add_sensor_options(parser)
         parser.set_defaults(handler=_run_example)
     reproduce = subparsers.add_parser(
         "reproduce",

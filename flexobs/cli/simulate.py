@@ -18,6 +18,13 @@ what it leaves out takes the value of the paper's choice (25)::
     H11 = 1.0                        # [1/s]
     H31 = 0.0                        # [1/s]
     H32 = [[2.0, 0.1], [0.1, 1.0]]   # [1/s] (for a robot of two joints)
+
+With ``--sensors FILE.toml --log LOG`` the command records the run as a real robot would log it
+instead (:func:`~flexobs.simulation.sampled.record`): a sampled-data loop at the sensors' rate,
+the tracking controller fed the true state at each sample and its torque held until the next,
+the positions read through the sensor model (:mod:`flexobs.sensors`); it writes the log (CSV, or
+a ROS 2 bag) and, with ``--truth TRUTH.csv``, the true states in the estimate CSV format. No
+observer runs and no result file is written.
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ from .options import (
     add_feedback_option,
     add_robot_options,
     check_output_file,
+    check_output_folder,
     finite_number,
     positive_number,
     robot_from_options,
@@ -43,7 +51,14 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-__all__ = ["add_simulate_parser", "read_gains_file", "GAIN_KEYS"]
+__all__ = [
+    "add_simulate_parser",
+    "read_gains_file",
+    "GAIN_KEYS",
+    "add_sensor_options",
+    "check_sensor_options",
+    "record_to_log",
+]
 
 #: The keys a gains file may hold: the free gains of observer (10).
 GAIN_KEYS = ("k1", "k2", "P1", "P3", "P4", "H11", "H31", "H32")
@@ -173,8 +188,103 @@ def add_simulate_parser(subparsers) -> argparse.ArgumentParser:
         metavar="FILE.npz",
         help="the result file to write (default: ROBOT's name or file stem, with .npz)",
     )
+    add_sensor_options(parser)
     parser.set_defaults(handler=run_simulate)
     return parser
+
+
+def add_sensor_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--sensors``, ``--log``, ``--log-format`` and ``--truth``: record through sensors."""
+    group = parser.add_argument_group(
+        "record through sensors",
+        "With --sensors, record a sampled-data run (controller fed the true state at each "
+        "sample, torque held until the next) through the sensor model and write it as a log, "
+        "instead of running the observer.",
+    )
+    group.add_argument(
+        "--sensors",
+        metavar="FILE.toml",
+        help="a sensor file: sample_rate [Hz], delay [samples], seed, and [default] and "
+        "[joints.<joint name>] tables of link_counts, motor_counts (counts per revolution), "
+        "gear_ratio, link_noise, motor_noise [rad or m], torque_noise [N·m or N]",
+    )
+    group.add_argument(
+        "--log",
+        metavar="LOG",
+        help="the log to write (needs --sensors): a CSV file, or a ROS 2 bag folder",
+    )
+    group.add_argument(
+        "--log-format",
+        choices=("csv", "rosbag2"),
+        help="format of --log (default: csv for a name ending in .csv, else rosbag2)",
+    )
+    group.add_argument(
+        "--truth",
+        metavar="TRUTH.csv",
+        help="also write the true states at the samples, in the estimate CSV format (t, q1_J, "
+        "dq1_J, q2_J, dq2_J)",
+    )
+
+
+def check_sensor_options(args: argparse.Namespace, refused: dict | None = None):
+    """The sensors and output paths of ``--sensors``, ``--log``, ``--truth``, or None.
+
+    ``refused`` maps option names to their values that make no sense with ``--sensors`` (given
+    when not None or True). Everything is checked before any work is done.
+
+    Returns
+    -------
+    (Sensors, pathlib.Path, str, pathlib.Path or None) or None
+        Sensors, log path, log format and truth path; None without ``--sensors``.
+    """
+    from ..sensors import Sensors
+
+    if args.sensors is None:
+        for option, value in (("--log", args.log), ("--log-format", args.log_format),
+                              ("--truth", args.truth)):  # fmt: skip
+            if value is not None:
+                raise ArgumentError(f"{option} needs --sensors FILE.toml (the sensor model)")
+        return None
+    if args.log is None:
+        raise ArgumentError("--sensors needs --log LOG (the log to write)")
+    for option, value in (refused or {}).items():
+        if value is not None and value is not False:
+            raise ArgumentError(
+                f"{option} belongs to the observer's run, not to recording a log with --sensors"
+            )
+    log_format = args.log_format or ("csv" if args.log.lower().endswith(".csv") else "rosbag2")
+    if log_format == "csv":
+        log = check_output_file(args.log, "--log")
+    else:
+        log = Path(args.log)
+        if log.exists():
+            raise ArgumentError(
+                f"--log {str(log)!r} exists; a ROS 2 bag is written to a new folder"
+            )
+        check_output_folder(log, "--log")
+    truth = None if args.truth is None else check_output_file(args.truth, "--truth")
+    return Sensors.from_toml(args.sensors), log, log_format, truth
+
+
+def record_to_log(checked, robot, controller, reference, x0, t_final: float) -> int:
+    """Record a run (:func:`~flexobs.simulation.sampled.record`) and write its log and truth.
+
+    ``checked`` is what :func:`check_sensor_options` returned. Prints one line; returns 0.
+    """
+    from ..simulation.sampled import record
+
+    sensors, log, log_format, truth = checked
+    run = record(robot, controller, sensors, t_final, x0, reference=reference,
+                 progress=sys.stderr.isatty())  # fmt: skip
+    written = run.write_log(log, log_format)
+    message = (
+        f"wrote {written}: robot {robot.name!r} ({robot.nv} joints), {run.t.size} samples at "
+        f"{sensors.sample_rate:g} Hz over {run.t[-1]:g} s, noise seed {run.seed}"
+    )
+    if truth is not None:
+        message += f"; true states in {run.write_truth(truth)}"
+    print(message, flush=True)
+    return 0
 
 
 def _out_path(args: argparse.Namespace) -> Path:
@@ -224,17 +334,24 @@ def run_simulate(args: argparse.Namespace) -> int:
     from ..simulation.closed_loop import simulate
     from ..simulation.controller import TrackingController
 
-    out = check_output_file(_out_path(args), "--out")
-    gains = ObserverGains.paper() if args.gains == "paper" else read_gains_file(args.gains)
+    refused = {"--out": args.out, "--velocity-error": args.velocity_error,
+               "--method": args.method, "--gains": None if args.gains == "paper" else args.gains,
+               "--feedback": None if args.feedback == "state" else args.feedback}  # fmt: skip
+    sensing = check_sensor_options(args, refused)
+    if sensing is None:
+        out = check_output_file(_out_path(args), "--out")
+        gains = ObserverGains.paper() if args.gains == "paper" else read_gains_file(args.gains)
     robot = robot_from_options(args, args.robot)
     reference = _reference(args, robot)
     q0 = _vector(args.q0, robot, "--q0", reference.evaluate(0.0)[0].copy())
-    observer = Observer(robot, gains, reference)
     controller = TrackingController(robot, reference)
     n = robot.nv
     x0 = np.zeros(4 * n)
     x0[:n] = q0
     x0[2 * n : 3 * n] = q0 + np.linalg.solve(robot.K, robot.h(q0))  # K (q1 - q2) + h = 0
+    if sensing is not None:
+        return record_to_log(sensing, robot, controller, reference, x0, args.t_final)
+    observer = Observer(robot, gains, reference)
     options = {"feedback": args.feedback, "sample_time": args.sample_time}
     if args.velocity_error is not None:
         error = _vector(args.velocity_error, robot, "--velocity-error", np.zeros(n))
