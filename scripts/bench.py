@@ -21,6 +21,15 @@ row of its own. Garbage collection is off while timing.
 Targets: Observer.derivative at most 4x a bare ABA call, the tabulated closed-loop right-hand
 side at most 8x.
 
+Streaming estimators (skipped with ``--no-estimators``): µs per ``update`` of each estimator
+(the observer with its AB2 and RK4 steps, finite differences, the high-gain observer, the EKF)
+on the pendulum and the PUMA 560, each fed a recorded 1 kHz log (quantized encoders) sample by
+sample, interleaved in rounds with a bare ``pin.aba`` call on the same robot; ratios are to
+that call. Target: the paper's observer (AB2) at most 10x one ABA call per sample on the PUMA.
+Then ``flexobs estimate`` (in this process, through ``flexobs.cli.main``) on a long PUMA log of
+``--log-rows`` samples (default 100000, a smooth motion written as a log CSV): samples per
+second, reading, estimating and writing included.
+
 ``--runs`` also times whole runs, "before" against "after", each in a fresh subprocess and
 interleaved (before, after, before, after, ...), ``--run-repeat`` times each; the ratio is
 median before / median after:
@@ -73,6 +82,8 @@ from flexobs.simulation.closed_loop import ClosedLoop  # noqa: E402
 
 #: Largest allowed ratio to a bare ABA call, per benchmark name.
 TARGETS = {"Observer.derivative": 4.0, "ClosedLoop.__call__ (tabulated)": 8.0}
+#: Largest allowed ratio of a streaming update to a bare ABA call, per (robot, estimator).
+ESTIMATOR_TARGETS = {("puma560", "observer (ab2)"): 10.0}
 #: Smallest allowed speed-up of a whole run over the 0.1 code.
 RUN_TARGETS = {"example2 case 1, 10 s": 3.0, "ur5, 5 s": 3.0}
 REFERENCE_UNIT = "pin.aba (bare)"
@@ -207,6 +218,137 @@ def measure(repeat: int, calls: int) -> dict:
             "target_ratio": TARGETS.get(name),
         }
     return results
+
+
+# ---------------------------------------------------------------------------- streaming estimators
+def _estimator_cases(samples: int) -> dict:
+    """(robot name, estimator label) -> (estimator, log arrays), and the robots' ABA inputs."""
+    from flexobs.estimators import make_estimator
+    from flexobs.paper.examples import example1_setup
+    from flexobs.sensors import Sensors
+    from flexobs.simulation.sampled import record
+
+    cases, robots = {}, {}
+    puma_sensors = Sensors.from_toml(ROOT / "urdf" / "puma560.sensors.toml")
+    for robot_name, setup, sensors in (
+        ("elastic_pendulum", lambda: example1_setup(1.0), Sensors.quantized(1000.0, gear_ratios=50.0)),
+        ("puma560", lambda: example2_setup(1), puma_sensors),
+    ):
+        robot, observer, controller, x0, _ = setup()
+        run = record(robot, controller, sensors, samples / 1000.0, x0, seed=1)
+        log = (run.t, run.y1, run.y2, run.u_measured)
+        robots[robot_name] = (robot, log)
+        for label, name, options in (
+            ("observer (ab2)", "observer", {}),
+            ("observer (rk4)", "observer", {"method": "rk4"}),
+            ("finite-difference", "finite-difference", {}),
+            ("high-gain", "high-gain", {}),
+            ("ekf", "ekf", {}),
+        ):
+            cases[robot_name, label] = (make_estimator(name, robot, **options), log)
+    return cases, robots
+
+
+def measure_estimators(repeat: int, samples: int) -> dict:
+    """Median ns per update of every estimator, interleaved with bare ABA on the same robot."""
+    cases, robots = _estimator_cases(samples)
+    clock = time.perf_counter_ns
+
+    def stream(estimator, log):
+        t, y1, y2, u = log
+        times = t.tolist()
+        estimator.reset(times[0], y1[0], y2[0], None, u[0])
+        update = estimator.update
+        start = clock()
+        for k in range(1, len(times)):
+            update(times[k], y1[k], y2[k], u[k])
+        return (clock() - start) / (len(times) - 1)
+
+    def bare(robot, log):
+        model, data = robot.model, robot.model.createData()
+        _, y1, _, u = log
+        velocity = np.zeros(robot.nv)
+        aba = pin.aba
+        start = clock()
+        for k in range(len(y1)):
+            aba(model, data, y1[k], velocity, u[k])
+        return (clock() - start) / len(y1)
+
+    jobs = {(name, REFERENCE_UNIT): (bare, robots[name]) for name in robots}
+    jobs |= {key: (stream, value) for key, value in cases.items()}
+    for function, arguments in jobs.values():  # warm-up
+        function(*arguments)
+    per_call = {key: [] for key in jobs}
+    keys = list(jobs)
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        for round_index in range(repeat):
+            shift = round_index % len(keys)
+            for key in keys[shift:] + keys[:shift]:
+                function, arguments = jobs[key]
+                per_call[key].append(function(*arguments))
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+    results = {}
+    for (robot_name, label), values in per_call.items():
+        unit = statistics.median(per_call[robot_name, REFERENCE_UNIT])
+        median = statistics.median(values)
+        results[f"{robot_name}: {label}"] = {
+            "robot": robot_name,
+            "estimator": label,
+            "median_ns": median,
+            "ratio_to_aba": median / unit,
+            "target_ratio": ESTIMATOR_TARGETS.get((robot_name, label)),
+        }
+    return results
+
+
+def print_estimators(results: dict, repeat: int, samples: int) -> list[str]:
+    print(f"\nstreaming estimators, µs per update over a {samples}-sample 1 kHz log (quantized "
+          f"encoders); median of {repeat} interleaved rounds")  # fmt: skip
+    header = f"{'robot: estimator':<38} {'median µs':>10} {'x aba':>7}  target"
+    print(header)
+    print("-" * len(header))
+    missed = []
+    for name, row in results.items():
+        target, verdict = row["target_ratio"], ""
+        if target is not None:
+            ok = row["ratio_to_aba"] <= target
+            verdict = f"<= {target:g}x {'ok' if ok else 'MISSED'}"
+            if not ok:
+                missed.append(name)
+        print(f"{name:<38} {row['median_ns'] / 1e3:>10.3f} {row['ratio_to_aba']:>7.2f}  {verdict}")
+    return missed
+
+
+def estimate_throughput(rows: int) -> dict:
+    """Samples per second of ``flexobs estimate`` on a long PUMA 560 log CSV."""
+    import contextlib
+    import io as text_io
+
+    from flexobs.cli import main as cli_main
+    from flexobs.io.logs import write_log
+    from flexobs.model.registry import puma560
+
+    robot = puma560()
+    t = 1e-3 * np.arange(rows)
+    phase = np.linspace(0.0, 1.0, robot.nv)
+    q1 = 0.5 * np.sin(0.5 * t[:, None] + phase)  # a smooth motion of every joint [rad]
+    q2 = q1 + 1e-4 * np.cos(0.5 * t[:, None] + phase)
+    u = 5.0 * np.cos(0.5 * t[:, None] + phase)
+    with tempfile.TemporaryDirectory() as folder:
+        log = write_log(Path(folder) / "long.csv", robot.joint_names, t, q1, q2, u)
+        size = log.stat().st_size
+        out = Path(folder) / "estimates.csv"
+        started = time.perf_counter()
+        with contextlib.redirect_stdout(text_io.StringIO()):
+            code = cli_main(["estimate", "--robot", "puma560", str(log), "--out", str(out)])
+        wall = time.perf_counter() - started
+    if code != 0:
+        raise RuntimeError(f"flexobs estimate failed with exit code {code}")
+    return {"rows": rows, "log_bytes": size, "wall_s": wall, "rows_per_s": rows / wall}
 
 
 # ---------------------------------------------------------------------------------- whole runs
@@ -382,6 +524,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--before", default=BEFORE_COMMIT, help="commit of the 'before' code")
     parser.add_argument("--strict", action="store_true", help="exit 1 when a target is missed")
+    parser.add_argument(
+        "--no-estimators", action="store_true", help="skip the streaming-estimator benchmarks"
+    )
+    parser.add_argument(
+        "--log-rows", type=int, default=100_000, help="samples of the long log (default 100000)"
+    )
     args = parser.parse_args(argv)
     if args.repeat < 15:
         parser.error(f"--repeat must be at least 15, got {args.repeat}")
@@ -409,6 +557,18 @@ def main(argv: list[str] | None = None) -> int:
         },
         "results": results,
     }
+    if not args.no_estimators:
+        samples = 1000
+        estimator_results = measure_estimators(args.repeat, samples)
+        missed += print_estimators(estimator_results, args.repeat, samples)
+        throughput = estimate_throughput(args.log_rows)
+        print(
+            f"\nflexobs estimate (observer) on a {throughput['rows']}-sample PUMA 560 log CSV "
+            f"({throughput['log_bytes'] / 1e6:.1f} MB): {throughput['wall_s']:.2f} s, "
+            f"{throughput['rows_per_s']:,.0f} samples/s"
+        )
+        report["estimators"] = estimator_results
+        report["estimate_throughput"] = throughput
     if args.runs or args.reproduce:
         with tempfile.TemporaryDirectory() as folder:
             before_root = extract_before(args.before, Path(folder))

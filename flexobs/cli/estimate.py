@@ -19,6 +19,7 @@ from ..estimators.catalogue import ESTIMATORS, GAIN_PRESETS, default_gains_name
 from .options import (
     add_robot_options,
     check_output_file,
+    non_negative_number,
     positive_number,
     robot_from_options,
 )
@@ -65,7 +66,7 @@ def add_estimate_parser(subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--skip",
-        type=float,
+        type=non_negative_number,
         default=0.5,
         metavar="S",
         help="with --truth, leave the first S seconds out of the RMS errors (default 0.5)",

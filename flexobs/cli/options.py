@@ -18,6 +18,7 @@ from ..simulation.closed_loop import FEEDBACK_SOURCES
 __all__ = [
     "positive_number",
     "finite_number",
+    "non_negative_number",
     "positive_integer",
     "add_robot_options",
     "robot_from_options",
@@ -52,6 +53,14 @@ def positive_number(text: str) -> float:
 def finite_number(text: str) -> float:
     """argparse type: a finite number of either sign (refuses 'abc', nan, inf)."""
     return _number(text, positive=False)
+
+
+def non_negative_number(text: str) -> float:
+    """argparse type: a finite number >= 0 (refuses 'abc', nan, inf, -1)."""
+    value = _number(text, positive=False)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
 
 
 def positive_integer(text: str) -> int:
