@@ -16,6 +16,7 @@ import os
 import sys
 
 from ..errors import FlexobsError
+from .compare import add_compare_parser
 from .estimate import add_estimate_parser
 from .examples import add_example_parsers
 from .replay import add_replay_parser
@@ -48,6 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_replay_parser(subparsers)
     add_estimate_parser(subparsers)
     add_example_parsers(subparsers)
+    add_compare_parser(subparsers)
     return parser
 
 
