@@ -143,6 +143,9 @@ def test_covariance_prediction_is_F_P_Ft_plus_the_van_loan_integral(name):
     np.testing.assert_allclose(ekf._P_new, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
     assert np.array_equal(ekf._P_new, ekf._P_new.T)  # symmetrised exactly
     np.testing.assert_array_equal(ekf._P, P)  # the state is untouched by a prediction
+    ekf._P[:] = 0.0  # Q_d alone, which F P Fᵀ dwarfs above
+    assert ekf._predict(PERIOD)
+    np.testing.assert_allclose(ekf._P_new, Qd, rtol=0, atol=1e-10 * np.abs(Qd).max())
     # The trapezoid rule, on the slow pendulum, agrees with Van Loan to O((ω h)²)
     if name == "elastic_pendulum":
         trapezoid = ExtendedKalmanFilter(

@@ -21,8 +21,16 @@ All three come from one matrix exponential (scipy.linalg.expm) of the (8 n + 1) 
     [[J, G Qc Gᵀ, f], [0, -Jᵀ, 0], [0, 0, 0]] h  ->  [[F, X, h φ1(J h) f], [0, F⁻ᵀ, 0], [0, 0, 1]]
 
 with Q_d = X Fᵀ. The method is exact for linear dynamics, second order in h otherwise (one
-step matches the model to O(h³)), and stable at any period: the elastic modes of the PUMA 560
-reach about 1e4 rad/s, where explicit Euler at 1 kHz (|1 + λh| ≈ 10) would diverge.
+step matches the model to O(h³) once ω h < 1 for the fastest mode ω), and stable at any
+period: the elastic modes of the PUMA 560 reach about 5e3 rad/s, where explicit Euler at 1 kHz
+(|1 + λh| ≈ 5) would diverge. ``noise_discretisation="trapezoid"`` replaces Van Loan by
+Q_d ≈ (F Qc Fᵀ + Qc) h / 2 and needs only the (4 n + 1)-square exponential
+[[J, f], [0, 0]] h.
+
+Cost per sample, dominated by the exponential: about 100 µs (pendulum) and 250 µs (Van Loan)
+or 150 µs (trapezoid) on the PUMA 560, measured with a single-threaded BLAS
+(``OPENBLAS_NUM_THREADS=1``). A threaded BLAS on a busy machine can be ten times slower on
+these small matrices.
 
 Measurement update at each sample, Joseph form, then symmetrised:
 
