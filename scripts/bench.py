@@ -69,6 +69,12 @@ import tempfile
 import time
 from pathlib import Path
 
+# Per-sample work on small matrices runs single-threaded, as in a control loop: a threaded BLAS
+# on a busy machine waits for its threads longer than the products take (see
+# flexobs.estimators.streaming.single_threaded_blas). Set before numpy loads BLAS.
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
@@ -230,8 +236,9 @@ def _estimator_cases(samples: int) -> dict:
 
     cases, robots = {}, {}
     puma_sensors = Sensors.from_toml(ROOT / "urdf" / "puma560.sensors.toml")
+    pendulum_sensors = Sensors.quantized(1000.0, gear_ratios=50.0)
     for robot_name, setup, sensors in (
-        ("elastic_pendulum", lambda: example1_setup(1.0), Sensors.quantized(1000.0, gear_ratios=50.0)),
+        ("elastic_pendulum", lambda: example1_setup(1.0), pendulum_sensors),
         ("puma560", lambda: example2_setup(1), puma_sensors),
     ):
         robot, observer, controller, x0, _ = setup()

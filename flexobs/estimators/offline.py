@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import ArgumentTypeError, EstimationError, LogError, SampleError
 from ..io.logs import EstimateWriter, open_log
-from .streaming import StreamingEstimator
+from .streaming import StreamingEstimator, single_threaded_blas
 
 __all__ = ["EstimationRun", "estimate_log"]
 
@@ -126,7 +126,7 @@ def estimate_log(
         _remove_folders(made)
         raise
     try:
-        with open_log(
+        with single_threaded_blas(), open_log(
             log, estimator.joint_names, joint_types=joint_types, chunk_size=chunk_size,
             **log_options,
         ) as reader:  # fmt: skip

@@ -32,9 +32,24 @@ import numpy as np
 from .._validate import as_vector
 from ..errors import ArgumentTypeError, EstimationError, SampleError, ShapeError
 
-__all__ = ["Estimate", "StreamingEstimator"]
+__all__ = ["Estimate", "StreamingEstimator", "single_threaded_blas"]
 
 _FLOAT = np.dtype(float)
+
+
+def single_threaded_blas():
+    """A context in which BLAS uses one thread: what per-sample work on small matrices wants.
+
+    A multi-threaded BLAS hands each product of small matrices (the EKF's 4n-square
+    covariance, a matrix exponential) to its threads and waits for them; on a busy machine that
+    wait costs far more than the product (measured: an EKF update on the pendulum took 4.3 ms
+    with OpenBLAS's threads on two loaded cores, 0.23 ms with one). :meth:`StreamingEstimator.run`
+    and :func:`~flexobs.estimate_log` run inside it; a control loop calling ``update`` directly
+    can do the same (``with single_threaded_blas(): ...``), or set ``OPENBLAS_NUM_THREADS=1``.
+    """
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 class Estimate:
@@ -247,12 +262,13 @@ class StreamingEstimator(ABC):
         if t.ndim != 1 or t.shape[0] == 0:
             raise ShapeError(f"t has shape {t.shape}, expected (N,) with N >= 1")
         estimates = np.empty((t.shape[0], 4, self.n))
-        estimates[0] = self.reset(float(t[0]), y1[0], y2[0], x_hat0, u[0]).x
-        for k in range(1, t.shape[0]):
-            try:
-                estimates[k] = self.update(float(t[k]), y1[k], y2[k], u[k]).x
-            except SampleError as exc:
-                raise SampleError(f"sample {k}: {exc}") from exc
+        with single_threaded_blas():
+            estimates[0] = self.reset(float(t[0]), y1[0], y2[0], x_hat0, u[0]).x
+            for k in range(1, t.shape[0]):
+                try:
+                    estimates[k] = self.update(float(t[k]), y1[k], y2[k], u[k]).x
+                except SampleError as exc:
+                    raise SampleError(f"sample {k}: {exc}") from exc
         return estimates
 
     def describe(self) -> dict:
