@@ -40,10 +40,12 @@ Measurement update at each sample, Joseph form, then symmetrised:
 H selecting q1 and q2. The estimate at t_k is this filtered state.
 
 Why not filterpy: its ``ExtendedKalmanFilter.predict`` propagates the state linearly
-(x = F x + B u), which for model (1) is wrong (gravity, Coriolis and the held torque are not
-a linear map of x); its objects keep and mutate their state on every call, which does not fit
-the all-or-nothing samples of :class:`~flexobs.estimators.streaming.StreamingEstimator`; and
-it would add a dependency for the thirty lines of the update. This module is self-contained.
+(x = F x + B u; a subclass would have to replace ``predict_x``), which for model (1) is wrong
+(gravity, Coriolis and the held torque are not a linear map of x), and it leaves F and Q to
+the caller, that is, everything this module computes; its objects keep and mutate their
+state on every call, which does not fit the all-or-nothing samples of
+:class:`~flexobs.estimators.streaming.StreamingEstimator`; and it would add a dependency for
+the thirty lines of the update. This module is self-contained.
 
 Tuning
 ------
@@ -59,8 +61,8 @@ Tuning
 - ``initial_velocity_std`` [rad/s or m/s]: the prior on the velocities when the filter starts
   (positions start at the measurements with the encoder variances).
 Tune on a recorded run with a ground truth (or a simulation with the sensors' noise): raise
-the process noise until the normalised innovations zᵀ S⁻¹ z average about 2 n (the number of
-measurements), then trade smoothness against lag by the velocity error.
+the process noise until the normalised innovations νᵀ S⁻¹ ν (ν = z - H x⁻) average about 2 n
+(the number of measurements), then trade smoothness against lag by the velocity error.
 """
 
 from __future__ import annotations
@@ -92,11 +94,14 @@ class ExtendedKalmanFilter(StreamingEstimator):
     robot : ElasticRobot
         The filter's model of the robot (K, B3, link inertias).
     link_noise : float or array_like of shape (n,)
-        Standard deviation of the link-encoder readings y1 [rad or m]. Default 1e-4.
+        Standard deviation of the link-encoder readings y1 [rad or m]. Default 1e-4, about
+        the quantization of a 14-bit encoder (2π / 2^14 / √12 = 1.1e-4 rad).
     motor_noise : float or array_like of shape (n,)
-        Standard deviation of the motor-encoder readings y2, link side [rad or m]. Default 1e-5.
+        Standard deviation of the motor-encoder readings y2, link side [rad or m]. Default
+        1e-5, about a 17-bit motor encoder (1.4e-5 rad on its shaft, less after the gear).
     acceleration_noise : float or array_like of shape (n,)
-        Spectral density of the white model error on q1'' [(rad/s²)²·s]. Default 1.0.
+        Spectral density of the white model error on q1'' [(rad/s²)²·s]. Default 1.0: a
+        velocity drift of about 0.03 rad/s per 1 ms sample, for a model known roughly.
     torque_noise : float or array_like of shape (n,)
         Spectral density of the white torque error on the rotors, entering q2'' through B3⁻¹
         [(N·m)²·s or N²·s]. Default 1e-2.
@@ -118,7 +123,8 @@ class ExtendedKalmanFilter(StreamingEstimator):
     diag(link_noise², initial_velocity_std², motor_noise², initial_velocity_std²) (the
     measurement is the position estimate, no update is applied); with ``x_hat0``, that prior
     mean is ``x_hat0`` and the first measurement updates it. Each later sample costs one ABA,
-    one set of ABA derivatives, one (8 n + 1)-square matrix exponential and an update.
+    one set of ABA derivatives, one matrix exponential ((8 n + 1)-square with Van Loan,
+    (4 n + 1)-square with the trapezoid) and an update.
     """
 
     name = "ekf"
