@@ -75,10 +75,10 @@ Per (case, setting, estimator), after ``skip``: RMS over joints and samples and 
 of the link-velocity error q̂1' - q1' and of the motor-velocity error q̂2' - q2' [rad/s], and
 each joint's RMS. Cost: µs per ``update`` call (median of ``timing_passes`` timed passes over
 the evaluation run's samples, the first being the pass whose estimates are reported), beside
-the µs of one bare ``pin.aba`` call on the same robot measured in the same process, so that
-ratios carry from machine to machine. Small matrices run fastest with a single BLAS thread
-(``OPENBLAS_NUM_THREADS=1``); on a loaded machine a threaded BLAS can make the EKF's matrix
-exponential many times slower.
+the µs of one bare ``pin.aba`` call on the same robot timed just before (median of five loops
+of 2000 calls), so that ratios carry from machine to machine. Small matrices run fastest with
+a single BLAS thread (``OPENBLAS_NUM_THREADS=1``); on a loaded machine a threaded BLAS can make
+the EKF's matrix exponential many times slower.
 
 Outputs (``out_dir``), each written as soon as it is produced
 --------------------------------------------------------------
@@ -164,8 +164,8 @@ DEFAULT_GRIDS = {
     "high-gain": (10.0, 15.0, 20.0, 30.0, 50.0, 70.0, 100.0, 150.0, 200.0, 300.0, 500.0,
                   700.0, 1000.0, 1500.0, 2000.0, 3000.0, 5000.0),
     "ekf": {
-        "acceleration_noise": (1e-4, 1e-3, 1e-2, 1e-1, 1.0, 1e1, 1e2, 1e3, 1e4),
-        "motor_acceleration_noise": (1e-4, 1e-2, 1.0, 1e2, 1e4),
+        "acceleration_noise": (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0, 1e1, 1e2, 1e3, 1e4),
+        "motor_acceleration_noise": (1e-8, 1e-6, 1e-4, 1e-2, 1.0),
     },
 }  # fmt: skip
 _GRID_OPTION = {"finite-difference": "cutoff", "high-gain": "bandwidth"}
@@ -654,7 +654,7 @@ class ComparisonRow:
     us_per_sample : float
         Median µs per ``update`` call.
     aba_us : float
-        µs of one bare ``pin.aba`` call on the case's robot, same process.
+        µs of one bare ``pin.aba`` call on the case's robot, timed just before the estimator.
     diverged : str or None
         The error message when the estimator diverged.
     tuning : dict or None
@@ -755,7 +755,9 @@ class Comparison:
         for name, case in self.cases.items():
             if "aba_us" in case:
                 lines.append("")
-                lines.append(f"One bare `pin.aba` call on {name}: {case['aba_us']:.2f} µs.")
+                lines.append(f"One bare `pin.aba` call on {name}: {case['aba_us']:.2f} µs "
+                             "(median over the rows; each row's ratio uses its own "
+                             "measurement).")  # fmt: skip
         lines.append("")
         for name, setting in self.settings.items():
             lines.append(f"- {name}: {setting['description']}")
@@ -1030,8 +1032,6 @@ def run_comparison(
         record_seconds = time.perf_counter() - started
         peak_torque = np.max(np.abs(runs["nominal", "evaluation"].u), axis=0)
         sensors_by_setting = sensor_settings(case, peak_torque)
-        middle = runs["nominal", "evaluation"].x[runs["nominal", "evaluation"].t.size // 2]
-        aba_us = _aba_microseconds(robot, middle)
         comparison.cases[case_name] = {
             "title": case.title,
             "robot": robot.name,
@@ -1041,7 +1041,6 @@ def run_comparison(
             "reference_amplitude": case.reference.amplitude.tolist(),
             "tuning_reference_amplitude": case.tuning_reference.amplitude.tolist(),
             "peak_torque": peak_torque.tolist(),
-            "aba_us": aba_us,
             "record_seconds": record_seconds,
         }
         say(f"{case_name}: recorded {len(runs)} runs of {duration:g} s in {record_seconds:.1f} s")
@@ -1062,9 +1061,11 @@ def run_comparison(
                 tuning_run.write_truth(folder / "tuning-truth.csv")
             for name in estimators:
                 row = _evaluate(name, case, sensors, evaluation, tuning_run, skip, tune,
-                                chosen_grids, timing_passes, aba_us, folder, out)  # fmt: skip
+                                chosen_grids, timing_passes, folder, out)  # fmt: skip
                 row.setting = setting
                 comparison.rows.append(row)
+            costs = [row.aba_us for row in comparison.rows if row.case == case_name]
+            comparison.cases[case_name]["aba_us"] = float(statistics.median(costs))
             if out is not None:
                 comparison.save(out)
             say(f"{case_name} / {setting}: {len(estimators)} estimators in "
@@ -1074,8 +1075,8 @@ def run_comparison(
     return comparison
 
 
-def _evaluate(name, case, sensors, evaluation, tuning_run, skip, tune, grids, passes, aba_us,
-              folder, out) -> ComparisonRow:  # fmt: skip
+def _evaluate(name, case, sensors, evaluation, tuning_run, skip, tune, grids, passes, folder,
+              out) -> ComparisonRow:  # fmt: skip
     """Tune (baselines), run, time and score one estimator on one setting."""
     robot = case.robot
     base = estimator_options(name, robot, sensors)
@@ -1092,6 +1093,9 @@ def _evaluate(name, case, sensors, evaluation, tuning_run, skip, tune, grids, pa
         parameter = _default_parameter(name, options, robot)
     extra = {"reference": case.reference} if name == "observer" else {}
     estimator = make_estimator(name, robot, **extra, **options)
+    # One bare ABA call timed right before the estimator: on a shared machine the ratio of
+    # the two is steadier than either.
+    aba_us = _aba_microseconds(robot, evaluation.x[evaluation.t.size // 2])
     diverged = None
     try:
         x_hat, seconds = _estimate(estimator, evaluation)

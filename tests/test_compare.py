@@ -76,6 +76,8 @@ def test_writes_every_file(short):
     for case in CASES:
         for setting in SETTINGS:
             folder = out / case / setting
+            rows = [r for r in comparison.rows if (r.case, r.setting) == (case, setting)]
+            assert [r.diverged for r in rows] == [None] * len(ESTIMATORS)
             for name in ("log", "truth", "tuning-log", "tuning-truth", *ESTIMATORS):
                 assert (folder / f"{name}.csv").stat().st_size > 0, (case, setting, name)
     for suffix in ("md", "csv", "json", "png"):
@@ -91,8 +93,10 @@ def test_writes_every_file(short):
         (r.case, r.setting, r.estimator) for r in comparison.rows
     ]
     for line, row in zip(table, comparison.rows, strict=True):
-        assert float(line["link_rms"]) == row.link_rms  # repr: exact
-        assert float(line["us_per_sample"]) > 0
+        for key in ("link_rms", "link_peak", "motor_rms", "motor_peak", "us_per_sample"):
+            assert float(line[key]) == getattr(row, key)  # repr: exact
+        assert float(line["aba_ratio"]) == row.us_per_sample / row.aba_us
+        assert line["parameter"] == row.parameter and line["diverged"] == ""
 
 
 def test_table_values_recomputed_from_the_written_csvs(short):
@@ -121,7 +125,11 @@ def test_table_values_recomputed_from_the_written_csvs(short):
             for text in markdown.splitlines()
             if text.startswith(f"| {row.case} | {row.setting} | {row.estimator} |")
         )
-        assert f"{row.link_rms:.2e}" in line and f"{row.motor_peak:.2e}" in line
+        cells = [cell.strip().strip("*") for cell in line.strip("|").split("|")]
+        assert cells[4:8] == [
+            f"{value:.2e}" for value in (row.link_rms, row.link_peak, row.motor_rms, row.motor_peak)
+        ]
+        assert cells[8:] == [f"{row.us_per_sample:.1f}", f"{row.us_per_sample / row.aba_us:.1f}"]
         assert math.isfinite(row.us_per_sample) and row.aba_us > 0
 
 
@@ -261,8 +269,9 @@ def _direct_rms(estimator, run, skip):
     return math.sqrt(np.mean(link**2)), math.sqrt(np.mean(motor**2))
 
 
-def _pendulum_tuning_run(comparison, setting, duration=DURATION):
-    """The tuning run rebuilt from scratch: amplitude 0.8, seed + 1, the setting's sensors."""
+def _pendulum_tuning_run(comparison, setting, duration=DURATION, amplitude=0.8, seed=SEED + 1):
+    """The tuning run rebuilt from scratch: amplitude 0.8, seed + 1, the setting's sensors
+    (amplitude 1 and the seed: the evaluation run)."""
     peak = comparison.cases["pendulum"]["peak_torque"][0]
     default = {"link_counts": 16384, "motor_counts": 131072}
     joint = {"gear_ratio": 50.0}
@@ -271,11 +280,11 @@ def _pendulum_tuning_run(comparison, setting, duration=DURATION):
         joint["torque_noise"] = 1e-3 * peak
     sensors = Sensors(1000.0, default, {"joint1": joint}, delay=1 if setting == "delayed" else 0)
     robot = flexobs.models.load("elastic_pendulum")
-    reference = SigmoidReference([0.8])
+    reference = SigmoidReference([amplitude])
     return (
         robot,
         sensors,
-        record(robot, TrackingController(robot, reference), sensors, duration, seed=SEED + 1),
+        record(robot, TrackingController(robot, reference), sensors, duration, seed=seed),
     )
 
 
@@ -296,8 +305,15 @@ def test_tuning_picks_the_grid_best_on_the_tuning_run(short, setting):
             estimator = FiniteDifference(robot, cutoff=link, motor_cutoff=unfiltered)
             sums[link, motor] = sum(_direct_rms(estimator, run, SKIP))
     best = min(sums, key=sums.get)
-    assert (row.options["cutoff"], row.options["motor_cutoff"]) == best
+    assert (row.options["cutoff"], row.options["motor_cutoff"]) == best  # None: no filter
     assert len(set(sums.values())) > 2  # the grid points really differ
+    # ... and the evaluation run is estimated with exactly that pair
+    _, _, evaluation = _pendulum_tuning_run(comparison, setting, amplitude=1.0, seed=SEED)
+    link, motor = best
+    chosen = FiniteDifference(robot, cutoff=link, motor_cutoff=math.inf if motor is None else motor)
+    link_rms, motor_rms = _direct_rms(chosen, evaluation, SKIP)
+    assert row.link_rms == pytest.approx(link_rms, rel=1e-12)  # same arithmetic
+    assert row.motor_rms == pytest.approx(motor_rms, rel=1e-12)
     for score in row.tuning["scores"]:
         c = score["cutoff"]
         link, motor = _direct_rms(FiniteDifference(robot, cutoff=c, motor_cutoff=c), run, SKIP)
@@ -467,6 +483,15 @@ def test_cli_writes_and_prints_the_table(tmp_path, capsys):
     assert (out / "pendulum" / "model-error" / "ekf.csv").exists()
     document = json.loads((out / "comparison.json").read_text())
     assert document["options"]["tune"] is False
+    # model-error: the plant is the perturbed robot, the controller keeps the nominal model
+    nominal = flexobs.models.load("elastic_pendulum")
+    reference = SigmoidReference([1.0])
+    plant = perturbed_robot(nominal)
+    expected = record(plant, TrackingController(nominal, reference), Sensors.ideal(1000.0), 0.3)
+    _, truth = read_estimates(out / "pendulum" / "model-error" / "truth.csv", ("joint1",))
+    _, ideal = read_estimates(out / "pendulum" / "ideal" / "truth.csv", ("joint1",))
+    np.testing.assert_array_equal(truth, expected.x)
+    assert np.abs(truth - ideal).max() > 1e-3  # another plant: another trajectory
     assert document["settings"]["model-error"]["plant_error"] == {
         "stiffness": 0.1,
         "rotor_inertia": 0.1,
