@@ -733,7 +733,7 @@ class Comparison:
                "default gains." if tuned else "Every estimator at its defaults (not tuned).")
             + f" Sample rate {SAMPLE_RATE:g} Hz.",
             "",
-            "| case | sensors | estimator | setting | link RMS | link peak | motor RMS "
+            "| case | sensors | estimator | parameters | link RMS | link peak | motor RMS "
             "| motor peak | µs/sample | x ABA |",
             "|---|---|---|---|---:|---:|---:|---:|---:|---:|",
         ]  # fmt: skip
@@ -837,7 +837,8 @@ class Comparison:
             axis.set_title(f"{title}: link (solid) and motor (hatched) velocity")
             axis.grid(axis="y", which="both", alpha=0.3)
         if cases:
-            axes[0].legend(ncol=4, fontsize="small", loc="upper left")
+            handles, labels = axes[0].get_legend_handles_labels()
+            figure.legend(handles, labels, loc="outside lower center", ncol=4, fontsize="small")
         path = Path(path)
         temporary = path.with_name(f".{path.name}.tmp")
         figure.savefig(temporary, dpi=110, format="png")
