@@ -198,8 +198,7 @@ class PlantPerturbation:
             value = getattr(self, item.name)
             if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value):
                 raise ParameterError(
-                    f"PlantPerturbation.{item.name} must be a finite relative change, got "
-                    f"{value!r}"
+                    f"PlantPerturbation.{item.name} must be a finite relative change, got {value!r}"
                 )
             if not value > -1.0:
                 raise ParameterError(
@@ -506,8 +505,10 @@ def _grid_values(label: str, values, *, allow_none: bool) -> tuple:
     for value in values:
         if value is None and allow_none:
             continue
-        if isinstance(value, bool) or not isinstance(value, Real) or not (
-            math.isfinite(value) and value > 0
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, Real)
+            or not (math.isfinite(value) and value > 0)
         ):
             extra = " or None (no filter)" if allow_none else ""
             raise ArgumentError(
@@ -886,8 +887,10 @@ def _check_names(values, valid: tuple, label: str) -> tuple:
 
 
 def _positive(value, label: str, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real) or not (
-        math.isfinite(value) and value > 0
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, Real)
+        or not (math.isfinite(value) and value > 0)
     ):
         raise ArgumentError(f"{label} must be a positive finite number {unit}, got {value!r}")
     return float(value)
@@ -970,8 +973,10 @@ def run_comparison(
         raise ArgumentError(f"seed must be a whole number >= 0, got {seed!r}")
     if not isinstance(tune, bool):
         raise ArgumentTypeError(f"tune must be True or False, got {tune!r}")
-    if isinstance(timing_passes, bool) or not isinstance(timing_passes, Integral) or (
-        timing_passes < 1
+    if (
+        isinstance(timing_passes, bool)
+        or not isinstance(timing_passes, Integral)
+        or (timing_passes < 1)
     ):
         raise ArgumentError(f"timing_passes must be a whole number >= 1, got {timing_passes!r}")
     chosen_grids = dict(DEFAULT_GRIDS)

@@ -11,33 +11,12 @@ soon as it is ready, and prints the Markdown table.
 from __future__ import annotations
 
 import argparse
-import math
 
 from ..compare import CASES, SETTINGS
 from ..estimators.catalogue import ESTIMATORS
-from .options import check_output_folder, positive_number
+from .options import check_output_folder, non_negative_number, positive_number
 
 __all__ = ["add_compare_parser"]
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
-    return value
-
-
-def _skip(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"expected a number of seconds >= 0, got {text!r}")
-    return value
 
 
 def add_compare_parser(subparsers) -> argparse.ArgumentParser:
@@ -71,7 +50,7 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
         help="span of each run [s] (default: 3)",
     )  # fmt: skip
     parser.add_argument(
-        "--skip", type=_skip, default=0.5, metavar="S",
+        "--skip", type=non_negative_number, default=0.5, metavar="S",
         help="errors are measured after this time [s] (default: 0.5)",
     )  # fmt: skip
     parser.add_argument(
@@ -79,7 +58,7 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
         help="keep every estimator's default settings instead of tuning the baselines",
     )  # fmt: skip
     parser.add_argument(
-        "--seed", type=_seed, default=0, metavar="N",
+        "--seed", type=non_negative_number, default=0, metavar="N",
         help="noise seed of the evaluation runs; the tuning runs take N + 1 (default: 0)",
     )  # fmt: skip
     parser.add_argument(
@@ -93,6 +72,8 @@ def _run_compare(args: argparse.Namespace) -> int:
     from ..compare import run_comparison
     from ..errors import ArgumentError
 
+    if args.seed != int(args.seed):
+        raise ArgumentError(f"--seed must be a whole number >= 0, got {args.seed:g}")
     if not args.skip < args.duration:
         raise ArgumentError(
             f"--skip {args.skip:g} s must be shorter than --duration {args.duration:g} s"
@@ -100,7 +81,7 @@ def _run_compare(args: argparse.Namespace) -> int:
     out_dir = check_output_folder(args.out_dir, "--out-dir")
     comparison = run_comparison(
         cases=args.cases, settings=args.settings, duration=args.duration, skip=args.skip,
-        out_dir=out_dir, seed=args.seed, tune=args.tune, progress=not args.quiet,
+        out_dir=out_dir, seed=int(args.seed), tune=args.tune, progress=not args.quiet,
         estimators=args.estimators,
     )  # fmt: skip
     print(comparison.table(), end="")
