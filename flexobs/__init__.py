@@ -41,6 +41,7 @@ from .errors import (
     SimulationError,
     URDFError,
 )
+from .compare import Comparison, run_comparison
 from .estimate_figures import plot_estimates
 from .estimators import (
     ESTIMATORS,
@@ -122,6 +123,7 @@ __all__ = [
     "ArgumentTypeError",
     "CallableReference",
     "ClosedLoop",
+    "Comparison",
     "ConstantReference",
     "Controller",
     "ESTIMATORS",
@@ -178,6 +180,7 @@ __all__ = [
     "read_log",
     "record",
     "replay",
+    "run_comparison",
     "sensors",
     "simulate",
     "simulation",

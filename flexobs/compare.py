@@ -110,6 +110,7 @@ import pinocchio as pin
 
 from .errors import ArgumentError, ArgumentTypeError, EstimationError, ParameterError
 from .estimators.catalogue import ESTIMATORS, default_gains_name, make_estimator
+from .estimators.streaming import single_threaded_blas
 from .model.reference import SigmoidReference
 from .model.registry import bundled_urdf
 from .model.robot import ElasticRobot
@@ -417,12 +418,13 @@ def _estimate(estimator, run: SensorRun, samples: int | None = None):
     times = run.t[:count].tolist()
     y1, y2, u = run.y1, run.y2, run.u_measured
     x = np.empty((count, 4, estimator.n))
-    x[0] = estimator.reset(times[0], y1[0], y2[0], None, u[0]).x
-    update = estimator.update
-    start = time.perf_counter()
-    for k in range(1, count):
-        x[k] = update(times[k], y1[k], y2[k], u[k]).x
-    elapsed = time.perf_counter() - start
+    with single_threaded_blas():  # as in a control loop (see single_threaded_blas)
+        x[0] = estimator.reset(times[0], y1[0], y2[0], None, u[0]).x
+        update = estimator.update
+        start = time.perf_counter()
+        for k in range(1, count):
+            x[k] = update(times[k], y1[k], y2[k], u[k]).x
+        elapsed = time.perf_counter() - start
     return x, elapsed / max(count - 1, 1)
 
 

@@ -503,8 +503,8 @@ def test_cli_writes_and_prints_the_table(tmp_path, capsys):
     ("argv", "message"),
     [
         (["--duration", "0"], "argument --duration: expected a positive number, got '0'"),
-        (["--seed", "-2"], "argument --seed: expected a number >= 0, got '-2'"),
-        (["--seed", "1.5"], "--seed must be a whole number >= 0, got 1.5"),
+        (["--seed", "-2"], "argument --seed: expected a whole number >= 0, got '-2'"),
+        (["--seed", "1.5"], "argument --seed: expected a whole number >= 0, got '1.5'"),
         (["--skip", "2", "--duration", "1"], "--skip 2 s must be shorter than --duration 1 s"),
         (["--cases", "ur5"], "argument --cases: invalid choice: 'ur5'"),
     ],

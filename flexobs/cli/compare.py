@@ -14,7 +14,12 @@ import argparse
 
 from ..compare import CASES, SETTINGS
 from ..estimators.catalogue import ESTIMATORS
-from .options import check_output_folder, non_negative_number, positive_number
+from .options import (
+    check_output_folder,
+    non_negative_integer,
+    non_negative_number,
+    positive_number,
+)
 
 __all__ = ["add_compare_parser"]
 
@@ -58,7 +63,7 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
         help="keep every estimator's default settings instead of tuning the baselines",
     )  # fmt: skip
     parser.add_argument(
-        "--seed", type=non_negative_number, default=0, metavar="N",
+        "--seed", type=non_negative_integer, default=0, metavar="N",
         help="noise seed of the evaluation runs; the tuning runs take N + 1 (default: 0)",
     )  # fmt: skip
     parser.add_argument(
@@ -72,8 +77,6 @@ def _run_compare(args: argparse.Namespace) -> int:
     from ..compare import run_comparison
     from ..errors import ArgumentError
 
-    if args.seed != int(args.seed):
-        raise ArgumentError(f"--seed must be a whole number >= 0, got {args.seed:g}")
     if not args.skip < args.duration:
         raise ArgumentError(
             f"--skip {args.skip:g} s must be shorter than --duration {args.duration:g} s"
@@ -81,7 +84,7 @@ def _run_compare(args: argparse.Namespace) -> int:
     out_dir = check_output_folder(args.out_dir, "--out-dir")
     comparison = run_comparison(
         cases=args.cases, settings=args.settings, duration=args.duration, skip=args.skip,
-        out_dir=out_dir, seed=int(args.seed), tune=args.tune, progress=not args.quiet,
+        out_dir=out_dir, seed=args.seed, tune=args.tune, progress=not args.quiet,
         estimators=args.estimators,
     )  # fmt: skip
     print(comparison.table(), end="")

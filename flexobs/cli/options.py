@@ -19,6 +19,7 @@ __all__ = [
     "positive_number",
     "finite_number",
     "non_negative_number",
+    "non_negative_integer",
     "positive_integer",
     "add_robot_options",
     "robot_from_options",
@@ -60,6 +61,17 @@ def non_negative_number(text: str) -> float:
     value = _number(text, positive=False)
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
+
+
+def non_negative_integer(text: str) -> int:
+    """argparse type: a whole number >= 0 (a seed, a count that may be zero)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
     return value
 
 
