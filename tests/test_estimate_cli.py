@@ -212,3 +212,14 @@ def test_gains_presets_and_files(runs, tmp_path, capsys):
     code = main(["estimate", "--robot", "elastic_pendulum", str(log), "--out",
                  str(tmp_path / "x.csv"), "--gains", "example3"])  # fmt: skip
     assert code != 0 and "does not exist" in capsys.readouterr().err
+
+
+def test_the_command_line_gives_the_degrees_warning_in_one_line(tmp_path, capsys):
+    t = 0.001 * np.arange(50)
+    degrees = np.degrees(np.outer(np.sin(20 * t), [2.0]))
+    log = write_log(tmp_path / "deg.csv", ["joint1"], t, degrees, degrees, np.zeros_like(degrees))
+    out = tmp_path / "o.csv"
+    assert main(["estimate", "--robot", "elastic_pendulum", str(log), "--out", str(out)]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    assert lines and all(line.startswith("flexobs estimate: warning: ") for line in lines), lines
+    assert any("q1_joint1" in line and "degrees" in line for line in lines)

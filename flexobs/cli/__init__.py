@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 
 from ..errors import FlexobsError
 from .compare import add_compare_parser
@@ -61,7 +62,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
-        return int(args.handler(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line_warning(args)
+            return int(args.handler(args) or 0)
     except FlexobsError as exc:
         _error(args, exc)
         return 2
@@ -74,6 +77,16 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"flexobs {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def _one_line_warning(args: argparse.Namespace):
+    """A ``warnings.showwarning`` that prints ``flexobs COMMAND: warning: MESSAGE``."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = " ".join(str(message).split())
+        print(f"flexobs {args.command}: warning: {text}", file=file or sys.stderr)
+
+    return show
 
 
 def _error(args: argparse.Namespace, exc: BaseException) -> None:
