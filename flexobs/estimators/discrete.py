@@ -56,6 +56,7 @@ __all__ = [
     "DISCRETISATIONS",
     "TORQUE_HOLDS",
     "SamplePeriodWarning",
+    "sampled_configurations",
 ]
 
 #: Discretisations of (10): Adams-Bashforth 2 (one evaluation per sample) and RK4 (four).
@@ -325,6 +326,21 @@ def _stable_period(method: str, eigenvalues: np.ndarray) -> float:
     return float(low)
 
 
+def sampled_configurations(robot: ElasticRobot, samples: int = 64, seed: int = 0) -> np.ndarray:
+    """The zero configuration and ``samples`` drawn uniformly over the joint range, shape (m, n).
+
+    The range is the URDF limits; continuous or unlimited joints (Pinocchio's ±1e308) take a
+    full turn, or ±1 m for a prismatic joint. Seeded by ``seed`` [rad or m].
+    """
+    half_range = np.array([1.0 if kind == "prismatic" else math.pi for kind in robot.joint_types])
+    limited = (np.abs(robot.lower_limits) < 1e6) & (np.abs(robot.upper_limits) < 1e6)
+    lower = np.where(limited, robot.lower_limits, -half_range)
+    upper = np.where(limited, robot.upper_limits, half_range)
+    rng = np.random.default_rng(seed)
+    drawn = rng.uniform(lower, upper, size=(samples, robot.nv))
+    return np.clip(np.vstack([np.zeros(robot.nv), drawn]), lower, upper)
+
+
 def max_sample_period(
     observer, *, method: str = "ab2", configurations=None, samples: int = 64, seed: int = 0
 ) -> float:
@@ -372,17 +388,7 @@ def max_sample_period(
     robot = observer.robot
     n = robot.nv
     if configurations is None:
-        # Continuous or unlimited joints (URDF without limits: Pinocchio's ±1e308): a full
-        # turn, or ±1 m for a prismatic joint.
-        half_range = np.array(
-            [1.0 if kind == "prismatic" else math.pi for kind in robot.joint_types]
-        )
-        limited = (np.abs(robot.lower_limits) < 1e6) & (np.abs(robot.upper_limits) < 1e6)
-        lower = np.where(limited, robot.lower_limits, -half_range)
-        upper = np.where(limited, robot.upper_limits, half_range)
-        rng = np.random.default_rng(seed)
-        configurations = np.vstack([np.zeros(n), rng.uniform(lower, upper, size=(samples, n))])
-        configurations = np.clip(configurations, lower, upper)
+        configurations = sampled_configurations(robot, samples, seed)
     else:
         configurations = np.asarray(configurations, dtype=float).reshape(-1, n)
     zero = np.zeros(n)
