@@ -54,6 +54,7 @@ from .estimators import (
     estimate_log,
     make_estimator,
     max_sample_period,
+    predict_error,
 )
 from .estimators.gains import ObserverGains, ObserverMatrices
 from .estimators.observer import Observer
@@ -176,6 +177,7 @@ __all__ = [
     "models",
     "paper",
     "plot_estimates",
+    "predict_error",
     "read_estimates",
     "read_log",
     "record",

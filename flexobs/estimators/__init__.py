@@ -12,7 +12,8 @@
 - :mod:`.baselines`: finite differences with a low-pass filter, a linear high-gain observer;
 - :mod:`.ekf`: an extended Kalman filter on the elastic-joint model;
 - :mod:`.catalogue`: every estimator by name, gain presets and defaults per robot;
-- :mod:`.offline`: an estimator over a recorded log, in bounded memory.
+- :mod:`.offline`: an estimator over a recorded log, in bounded memory;
+- :mod:`.noise`: the steady-state error that given sensors cause in the sampled observer.
 """
 
 from .baselines import FiniteDifference, HighGainObserver
@@ -22,6 +23,7 @@ from .ekf import ExtendedKalmanFilter
 from .gains import EXAMPLE2_CASES, ObserverGains, ObserverMatrices
 from .literal import LiteralObserver
 from .observer import Observer
+from .noise import NoisePrediction, predict_error
 from .offline import EstimationRun, estimate_log
 from .streaming import Estimate, StreamingEstimator
 
@@ -35,6 +37,7 @@ __all__ = [
     "FiniteDifference",
     "HighGainObserver",
     "LiteralObserver",
+    "NoisePrediction",
     "Observer",
     "ObserverGains",
     "ObserverMatrices",
@@ -45,4 +48,5 @@ __all__ = [
     "estimate_log",
     "make_estimator",
     "max_sample_period",
+    "predict_error",
 ]
