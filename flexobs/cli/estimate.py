@@ -59,6 +59,12 @@ def add_estimate_parser(subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument("--plot", metavar="EST.png", help="also draw the estimated velocities")
     parser.add_argument(
+        "--sensors",
+        metavar="FILE.toml",
+        help="the sensors that made the log (the sensor TOML): needed by --gains auto, and "
+        "the EKF's measurement noise unless --link-noise/--motor-noise give it",
+    )
+    parser.add_argument(
         "--truth",
         metavar="TRUTH.csv",
         help="true states at the log's samples (estimate CSV format): print the RMS errors and "
@@ -89,9 +95,9 @@ def add_estimate_parser(subparsers) -> argparse.ArgumentParser:
     observer.add_argument(
         "--gains",
         metavar="PRESET|FILE.toml",
-        help=f"a preset ({', '.join(GAIN_PRESETS)}) or a gains TOML file (the format of "
-        "'flexobs simulate --help'); default: example1 for elastic_pendulum, example2-case1 "
-        "for puma560, paper for every other robot",
+        help=f"a preset ({', '.join(GAIN_PRESETS)}; auto: designed for --sensors) or a gains "
+        "TOML file (the format of 'flexobs simulate --help'); default: example1 for "
+        "elastic_pendulum, example2-case1 for puma560, paper for every other robot",
     )
     observer.add_argument(
         "--method",
@@ -248,9 +254,16 @@ def estimator_from_options(args: argparse.Namespace, robot):
         name: _values(value) if isinstance(value, list) else value
         for name, value in options.items()
     }
+    sensors = None
+    if args.sensors is not None:
+        from ..sensors import Sensors
+
+        sensors = Sensors.from_toml(args.sensors)
+    if gains == "auto" and sensors is None:
+        raise ArgumentError("--gains auto needs --sensors FILE.toml: the gains are made for them")
     if args.estimator == "observer":
-        return make_estimator("observer", robot, gains=gains, **options)
-    return make_estimator(args.estimator, robot, **options)
+        return make_estimator("observer", robot, gains=gains, sensors=sensors, **options)
+    return make_estimator(args.estimator, robot, sensors=sensors, **options)
 
 
 def run_estimate(args: argparse.Namespace) -> int:

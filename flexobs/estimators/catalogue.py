@@ -13,12 +13,18 @@
 Observer gains: a preset name or :class:`~flexobs.ObserverGains`. The presets are ``paper``
 (the paper's choice (25): k1 = 100, k2 = 10, P1 = P3 = P4 = H11 = H32 = I, H31 = 0),
 ``example1`` (Example 1 with P1 = H21 = 1) and ``example2-case1`` ... ``example2-case3``
-(Example 2, ``example2`` = case 1). The default for each robot is :func:`default_gains`: the
-bundled elastic pendulum takes ``example1``, the bundled PUMA 560 ``example2-case1``, every
-other robot ``paper``.
+(Example 2, ``example2`` = case 1), and ``auto``: gains designed for the sensors
+(:func:`~.design.design_gains`, which needs ``sensors=``). The default for each robot is
+:func:`default_gains`: the bundled elastic pendulum takes ``example1``, the bundled PUMA 560
+``example2-case1``, every other robot ``paper``.
+
+With ``sensors=``, the EKF's measurement noise defaults to the sensors' equivalent noise
+(quantization step / √12 and noise, in squares; at least 1e-7 rad).
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 from ..errors import ArgumentError, ArgumentTypeError, GainError
 from ..model.robot import ElasticRobot
@@ -36,8 +42,12 @@ __all__ = [
 #: Names accepted by :func:`make_estimator` (and ``flexobs estimate --estimator``).
 ESTIMATORS = ("observer", "finite-difference", "high-gain", "ekf")
 
-#: Names of the observer gain presets.
-GAIN_PRESETS = ("paper", "example1", "example2", *(f"example2-case{c}" for c in EXAMPLE2_CASES))
+#: Names of the observer gain presets; "auto" designs gains for the sensors.
+GAIN_PRESETS = (
+    "paper", "example1", "example2", *(f"example2-case{c}" for c in EXAMPLE2_CASES), "auto",
+)  # fmt: skip
+#: Smallest EKF measurement noise taken from sensors [rad]: exact readings still get some.
+EKF_NOISE_FLOOR = 1e-7
 
 #: Default preset of the bundled robots; any other robot takes "paper".
 _ROBOT_DEFAULTS = {"elastic_pendulum": "example1", "puma560": "example2-case1"}
@@ -55,6 +65,8 @@ def gains_preset(name: str) -> ObserverGains:
         str(case) for case in EXAMPLE2_CASES
     }:
         return ObserverGains.example2(int(name[len("example2-case") :]))
+    if name == "auto":
+        raise GainError("gains 'auto' are designed for sensors: use make_estimator(..., sensors=)")
     raise GainError(f"gains preset must be one of {', '.join(GAIN_PRESETS)}, got {name!r}")
 
 
@@ -71,7 +83,9 @@ def default_gains(robot: ElasticRobot) -> ObserverGains:
     return gains_preset(default_gains_name(robot))
 
 
-def make_estimator(name: str, robot: ElasticRobot, *, gains=None, reference=None, **options):
+def make_estimator(
+    name: str, robot: ElasticRobot, *, gains=None, reference=None, sensors=None, **options
+):
     """Build the streaming estimator ``name`` for ``robot``.
 
     Parameters
@@ -86,6 +100,9 @@ def make_estimator(name: str, robot: ElasticRobot, *, gains=None, reference=None
     reference : Reference or callable, optional
         For the observer: qd(t) (the estimates are absolute either way; qd only changes the
         coordinates (10) is integrated in). Default qd = 0.
+    sensors : Sensors, optional
+        The sensors of the data: needed by ``gains="auto"`` (the design, at their sample
+        period), and the EKF's default measurement noise.
     **options
         Passed to the estimator's class: ``method``, ``torque_hold`` for the observer;
         ``cutoff``, ``motor_cutoff`` [Hz] for finite differences; ``bandwidth``,
@@ -106,6 +123,15 @@ def make_estimator(name: str, robot: ElasticRobot, *, gains=None, reference=None
 
         if gains is None:
             gains = default_gains(robot)
+        elif isinstance(gains, str) and gains == "auto":
+            if sensors is None:
+                raise ArgumentError(
+                    "gains 'auto' designs the gains for the sensors: give sensors= (a Sensors, "
+                    "or --sensors FILE.toml on the command line)"
+                )
+            from .design import design_gains
+
+            gains = design_gains(robot, sensors).gains
         elif isinstance(gains, str):
             gains = gains_preset(gains)
         return StreamingObserver(robot, gains, reference, **options)
@@ -119,4 +145,8 @@ def make_estimator(name: str, robot: ElasticRobot, *, gains=None, reference=None
         return HighGainObserver(robot, **options)
     from .ekf import ExtendedKalmanFilter
 
+    if sensors is not None:
+        link, motor = sensors.equivalent_noise(robot.joint_names, robot.joint_types)
+        options.setdefault("link_noise", np.maximum(link, EKF_NOISE_FLOOR))
+        options.setdefault("motor_noise", np.maximum(motor, EKF_NOISE_FLOOR))
     return ExtendedKalmanFilter(robot, **options)
