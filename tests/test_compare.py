@@ -38,7 +38,7 @@ from flexobs.simulation.controller import TrackingController
 from flexobs.simulation.sampled import record
 
 SETTINGS = ("noisy", "delayed")
-ESTIMATORS = ("observer", "finite-difference", "high-gain", "ekf")
+ESTIMATORS = ("observer", "observer-designed", "finite-difference", "high-gain", "ekf")
 GRIDS = {
     "finite-difference": (3.0, 30.0, None),
     "high-gain": (50.0, 500.0),
@@ -478,7 +478,10 @@ def test_cli_writes_and_prints_the_table(tmp_path, capsys):
         "| pendulum | model-error | finite-difference | cutoff 20 Hz, motor 20 Hz (default)"
         in captured.out
     )
-    assert "flexobs compare: pendulum / model-error: 4 estimators" in captured.err
+    assert "flexobs compare: pendulum / model-error: 5 estimators" in captured.err
+    assert "flexobs compare: pendulum / ideal: 4 estimators" in captured.err  # none designed
+    assert "| pendulum | ideal | observer-designed |" not in captured.out
+    assert "| pendulum | model-error | observer-designed | designed for the sensors" in captured.out
     assert captured.out == (out / "comparison.md").read_text()
     assert (out / "pendulum" / "model-error" / "ekf.csv").exists()
     document = json.loads((out / "comparison.json").read_text())

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 
 from ..compare import CASES, SETTINGS
-from ..estimators.catalogue import ESTIMATORS
+from ..compare.run import COMPARED
 from .options import (
     check_output_folder,
     non_negative_integer,
@@ -47,8 +47,9 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
         help=f"sensor settings, from {', '.join(SETTINGS)} (default: all)",
     )  # fmt: skip
     parser.add_argument(
-        "--estimators", nargs="+", choices=ESTIMATORS, default=list(ESTIMATORS),
-        metavar="NAME", help=f"estimators, from {', '.join(ESTIMATORS)} (default: all)",
+        "--estimators", nargs="+", choices=COMPARED, default=list(COMPARED),
+        metavar="NAME", help=f"estimators, from {', '.join(COMPARED)} (observer-designed: "
+        "the observer with gains designed for each setting's sensors; default: all)",
     )  # fmt: skip
     parser.add_argument(
         "--duration", type=positive_number, default=3.0, metavar="S",

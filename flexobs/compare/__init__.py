@@ -46,7 +46,10 @@ Estimators (:data:`~flexobs.estimators.catalogue.ESTIMATORS`)
 -------------------------------------------------------------
 ``observer``: observer (10) with the robot's default gains (Example 1 with P1 = 1, Example 2
 case 1; :func:`~flexobs.estimators.catalogue.default_gains`), never tuned here, given the
-case's reference qd(t). ``finite-difference``, ``high-gain``, ``ekf``: the baselines of
+case's reference qd(t). ``observer-designed``: the same observer with gains designed for the
+setting's sensors by :func:`~flexobs.estimators.design.design_gains` (from the model and the
+sensor description only, no run; not run on exact readings, where there is nothing to design
+against). ``finite-difference``, ``high-gain``, ``ekf``: the baselines of
 :mod:`flexobs.estimators.baselines` and :mod:`flexobs.estimators.ekf`. Every estimator starts
 from the first measurement (positions measured, velocities zero); the errors are measured after
 the first ``skip`` = 0.5 s.
@@ -114,11 +117,13 @@ from .cases import TORQUE_NOISE_FRACTION as TORQUE_NOISE_FRACTION
 from .cases import TUNING_AMPLITUDE as TUNING_AMPLITUDE
 from .metrics import velocity_errors
 from .results import Comparison, ComparisonRow
-from .run import run_comparison
+from .run import COMPARED, DESIGNED, run_comparison
 from .tuning import DEFAULT_GRIDS, Tuning, estimator_options, tune_estimator
 from .tuning import EKF_NOISE_FLOOR as EKF_NOISE_FLOOR
 
 __all__ = [
+    "COMPARED",
+    "DESIGNED",
     "CASES",
     "SETTINGS",
     "DEFAULT_GRIDS",

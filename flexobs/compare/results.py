@@ -193,8 +193,9 @@ class Comparison:
         estimators = list(dict.fromkeys(row.estimator for row in self.rows))
         figure = Figure(figsize=(11, 3.6 * max(len(cases), 1)), layout="constrained")
         FigureCanvasAgg(figure)
-        colours = {"observer": "tab:red", "finite-difference": "tab:blue",
-                   "high-gain": "tab:green", "ekf": "tab:purple"}  # fmt: skip
+        colours = {"observer": "tab:red", "observer-designed": "tab:orange",
+                   "finite-difference": "tab:blue", "high-gain": "tab:green",
+                   "ekf": "tab:purple"}  # fmt: skip
         axes = figure.subplots(max(len(cases), 1), 1, squeeze=False)[:, 0]
         width = 0.8 / max(2 * len(estimators), 1)
         for axis, case in zip(axes, cases, strict=False):
@@ -221,7 +222,7 @@ class Comparison:
             axis.grid(axis="y", which="both", alpha=0.3)
         if cases:
             handles, labels = axes[0].get_legend_handles_labels()
-            figure.legend(handles, labels, loc="outside lower center", ncol=4, fontsize="small")
+            figure.legend(handles, labels, loc="outside lower center", ncol=5, fontsize="small")
         path = Path(path)
         temporary = path.with_name(f".{path.name}.tmp")
         figure.savefig(temporary, dpi=110, format="png")

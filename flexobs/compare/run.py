@@ -41,7 +41,12 @@ from .tuning import (
     tune_estimator,
 )
 
-__all__ = ["run_comparison"]
+__all__ = ["run_comparison", "COMPARED", "DESIGNED"]
+
+#: The observer with gains designed for each setting's sensors (:func:`~flexobs.design_gains`).
+DESIGNED = "observer-designed"
+#: What the comparison can run: every estimator, and the observer with designed gains.
+COMPARED = (ESTIMATORS[0], DESIGNED, *ESTIMATORS[1:])
 
 
 def _check_names(values, valid: tuple, label: str) -> tuple:
@@ -91,7 +96,7 @@ def run_comparison(
     tune: bool = True,
     progress: bool = True,
     *,
-    estimators=ESTIMATORS,
+    estimators=COMPARED,
     grids=None,
     timing_passes: int = 3,
 ) -> Comparison:
@@ -136,7 +141,7 @@ def run_comparison(
     """
     cases = _check_names(cases, CASES, "cases")
     settings = _check_names(SETTINGS if settings is None else settings, SETTINGS, "settings")
-    estimators = _check_names(estimators, ESTIMATORS, "estimators")
+    estimators = _check_names(estimators, COMPARED, "estimators")
     duration = _positive(duration, "duration", "[s]")
     if isinstance(skip, bool) or not isinstance(skip, Real) or not 0 <= skip < duration:
         raise ArgumentError(f"skip must be a number of seconds in [0, duration = {duration:g}), "
@@ -237,7 +242,11 @@ def run_comparison(
                 evaluation.write_truth(folder / "truth.csv")
                 tuning_run.write_log(folder / "tuning-log.csv")
                 tuning_run.write_truth(folder / "tuning-truth.csv")
+            ran = 0
             for name in estimators:
+                if name == DESIGNED and not _has_noise(case.robot, sensors):
+                    continue  # exact readings: nothing to design the gains against
+                ran += 1
                 row = _evaluate(name, case, sensors, evaluation, tuning_run, skip, tune,
                                 chosen_grids, timing_passes, folder, out)  # fmt: skip
                 row.setting = setting
@@ -246,7 +255,7 @@ def run_comparison(
             comparison.cases[case_name]["aba_us"] = float(statistics.median(costs))
             if out is not None:
                 comparison.save(out)
-            say(f"{case_name} / {setting}: {len(estimators)} estimators in "
+            say(f"{case_name} / {setting}: {ran} estimators in "
                 f"{time.perf_counter() - setting_started:.1f} s")  # fmt: skip
     if out is not None:
         comparison.save(out)
@@ -257,8 +266,10 @@ def _evaluate(name, case, sensors, evaluation, tuning_run, skip, tune, grids, pa
               out) -> ComparisonRow:  # fmt: skip
     """Tune (baselines), run, time and score one estimator on one setting."""
     robot = case.robot
-    base = estimator_options(name, robot, sensors)
     tuning = None
+    if name == DESIGNED:
+        return _evaluate_designed(case, sensors, evaluation, skip, passes, folder, out)
+    base = estimator_options(name, robot, sensors)
     if name == "observer":
         options = {}
         parameter = _default_parameter(name, options, robot)
@@ -271,6 +282,39 @@ def _evaluate(name, case, sensors, evaluation, tuning_run, skip, tune, grids, pa
         parameter = _default_parameter(name, options, robot)
     extra = {"reference": case.reference} if name == "observer" else {}
     estimator = make_estimator(name, robot, **extra, **options)
+    return _score(name, case, estimator, evaluation, skip, passes, folder, out, parameter,
+                  options, tuning)  # fmt: skip
+
+
+def _has_noise(robot, sensors) -> bool:
+    """Whether the sensors' readings have any error (quantization or noise)."""
+    link, motor = sensors.equivalent_noise(robot.joint_names, robot.joint_types)
+    return bool(np.any(link > 0) or np.any(motor > 0))
+
+
+def _evaluate_designed(case, sensors, evaluation, skip, passes, folder, out) -> ComparisonRow:
+    """The observer with gains designed for the setting's sensors and the nominal model.
+
+    The design sees only the model and the sensor description (no run), so it needs no
+    separate tuning run.
+    """
+    from ..estimators.design import design_gains
+
+    robot = case.robot
+    design = design_gains(robot, sensors)
+    gains = design.gains
+    estimator = make_estimator("observer", robot, gains=gains, reference=case.reference)
+    parameter = (f"designed for the sensors: k1 {gains.k1:.3g}, k2 {gains.k2:.3g}, "
+                 f"rate {design.rate:.3g} 1/s")  # fmt: skip
+    options = {"gains": gains.describe()}
+    return _score(DESIGNED, case, estimator, evaluation, skip, passes, folder, out, parameter,
+                  options, None)  # fmt: skip
+
+
+def _score(name, case, estimator, evaluation, skip, passes, folder, out, parameter, options,
+           tuning) -> ComparisonRow:  # fmt: skip
+    """Run, time and score one built estimator on one evaluation run."""
+    robot = case.robot
     # One bare ABA call timed right before the estimator: on a shared machine the ratio of
     # the two is steadier than either.
     aba_us = _aba_microseconds(robot, evaluation.x[evaluation.t.size // 2])

@@ -19,7 +19,7 @@ C s_k + D w_k, with C = (E_ξ, 0) and D = (E_y, 0) restricted to the rows of x̂
 Each reading error is modelled as white noise: the encoder's quantization as a uniform error of
 one count (variance step²/12) plus its Gaussian noise, and the torque's noise
 (:meth:`~flexobs.Sensors.equivalent_noise`). The steady-state covariance solves the discrete
-Lyapunov equation P = Φ P Φᵀ + Γ W Γᵀ, and the predicted covariance of the velocity errors is
+Lyapunov equation P = Φ P Φᵀ + Γ W Γᵀ (summed by doubling), and the predicted covariance of the velocity errors is
 C P Cᵀ + D W Dᵀ (w_k is independent of s_k). Over several configurations, the RMS is taken over
 them (the mean of the variances).
 
@@ -40,7 +40,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_discrete_lyapunov
 
 from ..errors import ArgumentError, ArgumentTypeError
 from ..model.reference import ConstantReference
@@ -215,7 +214,7 @@ def predict_error(
                 f"the sampled observer is unstable at q = {np.round(q, 4).tolist()} with these "
                 f"gains and h = {h:g} s (spectral radius {rho:.6g}); no steady-state error exists"
             )
-        P = solve_discrete_lyapunov(Phi, Gamma @ W @ Gamma.T)
+        P = _stationary_covariance(Phi, Gamma @ W @ Gamma.T, rho)
         covariance = C @ P @ C.T + D @ W @ D.T
         variances = np.clip(np.diag(covariance), 0.0, None)
         per_configuration[index] = np.sqrt(variances).reshape(2, n)
@@ -243,6 +242,26 @@ def predict_error(
         motor_noise=np.asarray(motor_noise, dtype=float),
         torque_noise=np.asarray(torque_noise, dtype=float),
     )
+
+
+def _stationary_covariance(Phi: np.ndarray, Q: np.ndarray, radius: float) -> np.ndarray:
+    """P = Σ_k Φ^k Q Φ^kᵀ, the solution of P = Φ P Φᵀ + Q, by doubling.
+
+    P ← P + A P Aᵀ, A ← A² sums 2^m terms after m steps. Unlike a direct solver, which
+    meets an ill-conditioned system when an eigenvalue of Φ is close to 1 (slow error modes at
+    a short period), the doubling only multiplies; it stops once the neglected tail, of the
+    order of radius^(2^m), is below 1e-15.
+    """
+    P = Q.copy()
+    A = Phi.copy()
+    terms = 1
+    for _ in range(64):
+        P = P + A @ P @ A.T
+        A = A @ A
+        terms *= 2
+        if terms * math.log(max(radius, 1e-300)) < math.log(1e-15) or not np.any(A):
+            break
+    return 0.5 * (P + P.T)
 
 
 # StreamingObserver is imported for the documentation's cross-reference only.
