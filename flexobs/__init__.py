@@ -22,6 +22,7 @@ The public API is at the top level (``flexobs.Observer``, ``flexobs.simulate``, 
 import sys
 
 from . import estimators, io, model, paper, sensors, simulation
+from .compare import Comparison, run_comparison
 from .errors import (
     ArgumentError,
     ArgumentTypeError,
@@ -41,7 +42,6 @@ from .errors import (
     SimulationError,
     URDFError,
 )
-from .compare import Comparison, run_comparison
 from .estimate_figures import plot_estimates
 from .estimators import (
     ESTIMATORS,

@@ -22,8 +22,8 @@ from .discrete import SamplePeriodWarning, StreamingObserver, max_sample_period
 from .ekf import ExtendedKalmanFilter
 from .gains import EXAMPLE2_CASES, ObserverGains, ObserverMatrices
 from .literal import LiteralObserver
-from .observer import Observer
 from .noise import NoisePrediction, predict_error
+from .observer import Observer
 from .offline import EstimationRun, estimate_log
 from .streaming import Estimate, StreamingEstimator
 

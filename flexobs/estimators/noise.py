@@ -19,9 +19,9 @@ C s_k + D w_k, with C = (E_ξ, 0) and D = (E_y, 0) restricted to the rows of x̂
 Each reading error is modelled as white noise: the encoder's quantization as a uniform error of
 one count (variance step²/12) plus its Gaussian noise, and the torque's noise
 (:meth:`~flexobs.Sensors.equivalent_noise`). The steady-state covariance solves the discrete
-Lyapunov equation P = Φ P Φᵀ + Γ W Γᵀ (summed by doubling), and the predicted covariance of the velocity errors is
-C P Cᵀ + D W Dᵀ (w_k is independent of s_k). Over several configurations, the RMS is taken over
-them (the mean of the variances).
+Lyapunov equation P = Φ P Φᵀ + Γ W Γᵀ (summed by doubling), and the predicted covariance of
+the velocity errors is C P Cᵀ + D W Dᵀ (w_k is independent of s_k). Over several
+configurations, the RMS is taken over them (the mean of the variances).
 
 What is approximate: quantization is white only while the motion crosses many counts per
 sample; on a slow motion the quantization error is correlated from sample to sample (and zero
