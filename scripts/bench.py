@@ -28,7 +28,9 @@ sample, interleaved in rounds with a bare ``pin.aba`` call on the same robot; ra
 that call. Target: the paper's observer (AB2) at most 10x one ABA call per sample on the PUMA.
 Then ``flexobs estimate`` (in this process, through ``flexobs.cli.main``) on a long PUMA log of
 ``--log-rows`` samples (default 100000, a smooth motion written as a log CSV): samples per
-second, reading, estimating and writing included.
+second, reading, estimating and writing included. Then the wall time of ``design_gains`` (gains
+for given sensors) on the PUMA 560 (its sensor file) and on the Panda of example-robot-data (7
+arm joints and a finger, 14-bit link and 17-bit motor encoders behind 100:1 gears).
 
 ``--runs`` also times whole runs, "before" against "after", each in a fresh subprocess and
 interleaved (before, after, before, after, ...), ``--run-repeat`` times each; the ratio is
@@ -358,6 +360,34 @@ def estimate_throughput(rows: int) -> dict:
     return {"rows": rows, "log_bytes": size, "wall_s": wall, "rows_per_s": rows / wall}
 
 
+def design_times() -> dict:
+    """Wall time [s] of design_gains for the PUMA 560 and the Panda, with the result's figures."""
+    from flexobs.estimators.design import design_gains
+    from flexobs.model.registry import example_robot, puma560
+    from flexobs.sensors import Sensors
+
+    robots = {
+        "puma560": (puma560(), Sensors.from_toml(ROOT / "urdf" / "puma560.sensors.toml")),
+        "panda": (
+            example_robot("panda", [1e4] * 4 + [3e3] * 3 + [2e3], [0.5] * 4 + [0.1] * 3 + [0.05]),
+            Sensors.quantized(1000.0, gear_ratios=100.0),
+        ),
+    }
+    results = {}
+    for name, (robot, sensors) in robots.items():
+        started = time.perf_counter()
+        design = design_gains(robot, sensors)
+        wall = time.perf_counter() - started
+        results[name] = {
+            "joints": robot.nv,
+            "wall_s": wall,
+            "rate": design.rate,
+            "link_rms_before": None if design.paper is None else design.paper.link_rms.tolist(),
+            "link_rms_after": design.designed.link_rms.tolist(),
+        }
+    return results
+
+
 # ---------------------------------------------------------------------------------- whole runs
 #: Runs one job in a fresh interpreter against whichever flexobs is first on sys.path, and
 #: prints {"wall_s": ..., "stats": ...}. Written for both the 0.1 and the current API.
@@ -576,6 +606,11 @@ def main(argv: list[str] | None = None) -> int:
         )
         report["estimators"] = estimator_results
         report["estimate_throughput"] = throughput
+        designs = design_times()
+        for name, row in designs.items():
+            print(f"design_gains on {name} ({row['joints']} joints): {row['wall_s']:.2f} s, "
+                  f"slowest rate {row['rate']:.3g} 1/s")  # fmt: skip
+        report["design"] = designs
     if args.runs or args.reproduce:
         with tempfile.TemporaryDirectory() as folder:
             before_root = extract_before(args.before, Path(folder))

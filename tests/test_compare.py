@@ -529,3 +529,18 @@ def test_pin_is_the_one_used_for_the_aba_figure(short):
     # the µs of one ABA call is measured per case in the same process, the PUMA's costs more
     assert comparison.cases["puma560"]["aba_us"] > comparison.cases["pendulum"]["aba_us"] > 0
     assert comparison.environment["pinocchio"] == pin.__version__
+
+
+def test_cli_gains_auto_designs_the_observer_rows_for_the_sensors(tmp_path, capsys):
+    out = tmp_path / "out"
+    argv = ["compare", "--cases", "pendulum", "--settings", "quantized", "--duration", "0.6",
+            "--skip", "0.3", "--no-tune", "--estimators", "observer", "--out-dir", str(out),
+            "--gains", "auto", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "| pendulum | quantized | observer | designed for the sensors: k1 " in printed
+    document = json.loads((out / "comparison.json").read_text())
+    (row,) = document["rows"]
+    case = comparison_case("pendulum")
+    design = flexobs.design_gains(case.robot, sensor_settings(case)["quantized"])
+    assert row["options"]["gains"] == design.gains.describe()

@@ -223,3 +223,21 @@ def test_the_command_line_gives_the_degrees_warning_in_one_line(tmp_path, capsys
     lines = capsys.readouterr().err.splitlines()
     assert lines and all(line.startswith("flexobs estimate: warning: ") for line in lines), lines
     assert any("q1_joint1" in line and "degrees" in line for line in lines)
+
+
+def test_gains_auto_needs_the_sensors_and_designs_for_them(runs, tmp_path, capsys):
+    robot, log, truth = runs["pendulum", "quantized"]
+    out = tmp_path / "auto.csv"
+    code = main(["estimate", "--robot", "elastic_pendulum", str(log), "--out", str(out),
+                 "--gains", "auto"])  # fmt: skip
+    assert code != 0 and "--gains auto needs --sensors" in capsys.readouterr().err
+    sensors_file = tmp_path / "sensors.toml"
+    Sensors.quantized(1000.0, gear_ratios=50.0).to_toml(sensors_file)
+    code = main(["estimate", "--robot", "elastic_pendulum", str(log), "--out", str(out),
+                 "--gains", "auto", "--sensors", str(sensors_file)])  # fmt: skip
+    assert code == 0
+    designed, _ = _rms_errors(out, truth, robot.joint_names)
+    paper_out = tmp_path / "paper.csv"
+    assert main(["estimate", "--robot", "elastic_pendulum", str(log), "--out", str(paper_out)]) == 0
+    paper, _ = _rms_errors(paper_out, truth, robot.joint_names)
+    assert designed[0] < 0.1 * paper[0], (designed, paper)  # measured 100 times smaller

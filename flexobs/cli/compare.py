@@ -68,10 +68,26 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
         help="noise seed of the evaluation runs; the tuning runs take N + 1 (default: 0)",
     )  # fmt: skip
     parser.add_argument(
+        "--gains", metavar="PRESET|FILE.toml",
+        help="gains of the 'observer' rows: a preset (paper, example1, example2-case1, ...; "
+        "auto: designed for each setting's sensors) or a gains TOML file; default: each "
+        "robot's (example1 for the pendulum, example2-case1 for the PUMA 560)",
+    )  # fmt: skip
+    parser.add_argument(
         "--quiet", action="store_true", help="no progress lines on stderr",
     )  # fmt: skip
     parser.set_defaults(handler=_run_compare)
     return parser
+
+
+def _gains(value):
+    """A preset name as it is, a gains file read; None stays None."""
+    from ..estimators.catalogue import GAIN_PRESETS
+    from .simulate import read_gains_file
+
+    if value is None or value in GAIN_PRESETS:
+        return value
+    return read_gains_file(value)
 
 
 def _run_compare(args: argparse.Namespace) -> int:
@@ -85,7 +101,8 @@ def _run_compare(args: argparse.Namespace) -> int:
     out_dir = check_output_folder(args.out_dir, "--out-dir")
     comparison = run_comparison(
         cases=args.cases, settings=args.settings, duration=args.duration, skip=args.skip,
-        out_dir=out_dir, seed=args.seed, tune=args.tune, progress=not args.quiet,
+        out_dir=out_dir, seed=args.seed, observer_gains=_gains(args.gains), tune=args.tune,
+        progress=not args.quiet,
         estimators=args.estimators,
     )  # fmt: skip
     print(comparison.table(), end="")

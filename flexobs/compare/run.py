@@ -99,6 +99,7 @@ def run_comparison(
     estimators=COMPARED,
     grids=None,
     timing_passes: int = 3,
+    observer_gains=None,
 ) -> Comparison:
     """Run every estimator on every case and sensor setting (module docstring).
 
@@ -125,6 +126,10 @@ def run_comparison(
         From :data:`~flexobs.estimators.catalogue.ESTIMATORS`.
     grids : dict, optional
         Tuning grids per estimator, replacing those of :data:`DEFAULT_GRIDS` it names.
+    observer_gains : str or ObserverGains, optional
+        Gains of the ``observer`` rows: a preset of :data:`~flexobs.estimators.GAIN_PRESETS`
+        (``"auto"``: designed for each setting's sensors, like ``observer-designed``) or
+        gains; by default the robot's (:func:`~flexobs.estimators.default_gains`).
     timing_passes : int
         Timed passes per estimator (>= 1): the evaluation pass and ``timing_passes - 1`` more
         over the run's first 1000 samples; the cost is their median.
@@ -248,7 +253,8 @@ def run_comparison(
                     continue  # exact readings: nothing to design the gains against
                 ran += 1
                 row = _evaluate(name, case, sensors, evaluation, tuning_run, skip, tune,
-                                chosen_grids, timing_passes, folder, out)  # fmt: skip
+                                chosen_grids, timing_passes, folder, out,
+                                observer_gains)  # fmt: skip
                 row.setting = setting
                 comparison.rows.append(row)
             costs = [row.aba_us for row in comparison.rows if row.case == case_name]
@@ -263,14 +269,20 @@ def run_comparison(
 
 
 def _evaluate(name, case, sensors, evaluation, tuning_run, skip, tune, grids, passes, folder,
-              out) -> ComparisonRow:  # fmt: skip
+              out, observer_gains=None) -> ComparisonRow:  # fmt: skip
     """Tune (baselines), run, time and score one estimator on one setting."""
     robot = case.robot
     tuning = None
     if name == DESIGNED:
         return _evaluate_designed(case, sensors, evaluation, skip, passes, folder, out)
     base = estimator_options(name, robot, sensors)
-    if name == "observer":
+    if name == "observer" and observer_gains is not None:
+        if observer_gains == "auto":
+            return _evaluate_designed(case, sensors, evaluation, skip, passes, folder, out,
+                                      label="observer")  # fmt: skip
+        options = {"gains": observer_gains}
+        parameter = f"gains {observer_gains if isinstance(observer_gains, str) else 'given'}"
+    elif name == "observer":
         options = {}
         parameter = _default_parameter(name, options, robot)
     elif tune:
@@ -282,6 +294,8 @@ def _evaluate(name, case, sensors, evaluation, tuning_run, skip, tune, grids, pa
         parameter = _default_parameter(name, options, robot)
     extra = {"reference": case.reference} if name == "observer" else {}
     estimator = make_estimator(name, robot, **extra, **options)
+    if "gains" in options and not isinstance(options["gains"], str):
+        options = {**options, "gains": options["gains"].describe()}
     return _score(name, case, estimator, evaluation, skip, passes, folder, out, parameter,
                   options, tuning)  # fmt: skip
 
@@ -292,7 +306,8 @@ def _has_noise(robot, sensors) -> bool:
     return bool(np.any(link > 0) or np.any(motor > 0))
 
 
-def _evaluate_designed(case, sensors, evaluation, skip, passes, folder, out) -> ComparisonRow:
+def _evaluate_designed(case, sensors, evaluation, skip, passes, folder, out,
+                       label=DESIGNED) -> ComparisonRow:  # fmt: skip
     """The observer with gains designed for the setting's sensors and the nominal model.
 
     The design sees only the model and the sensor description (no run), so it needs no
@@ -307,7 +322,7 @@ def _evaluate_designed(case, sensors, evaluation, skip, passes, folder, out) -> 
     parameter = (f"designed for the sensors: k1 {gains.k1:.3g}, k2 {gains.k2:.3g}, "
                  f"rate {design.rate:.3g} 1/s")  # fmt: skip
     options = {"gains": gains.describe()}
-    return _score(DESIGNED, case, estimator, evaluation, skip, passes, folder, out, parameter,
+    return _score(label, case, estimator, evaluation, skip, passes, folder, out, parameter,
                   options, None)  # fmt: skip
 
 

@@ -13,11 +13,13 @@
 - :mod:`.ekf`: an extended Kalman filter on the elastic-joint model;
 - :mod:`.catalogue`: every estimator by name, gain presets and defaults per robot;
 - :mod:`.offline`: an estimator over a recorded log, in bounded memory;
-- :mod:`.noise`: the steady-state error that given sensors cause in the sampled observer.
+- :mod:`.noise`: the steady-state error that given sensors cause in the sampled observer;
+- :mod:`.design`: observer gains designed for given sensors.
 """
 
 from .baselines import FiniteDifference, HighGainObserver
 from .catalogue import ESTIMATORS, GAIN_PRESETS, default_gains, make_estimator
+from .design import GainDesign, design_gains
 from .discrete import SamplePeriodWarning, StreamingObserver, max_sample_period
 from .ekf import ExtendedKalmanFilter
 from .gains import EXAMPLE2_CASES, ObserverGains, ObserverMatrices
@@ -32,6 +34,7 @@ __all__ = [
     "EXAMPLE2_CASES",
     "GAIN_PRESETS",
     "Estimate",
+    "GainDesign",
     "ExtendedKalmanFilter",
     "EstimationRun",
     "FiniteDifference",
@@ -45,6 +48,7 @@ __all__ = [
     "StreamingEstimator",
     "StreamingObserver",
     "default_gains",
+    "design_gains",
     "estimate_log",
     "make_estimator",
     "max_sample_period",
