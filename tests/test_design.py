@@ -52,7 +52,7 @@ def puma_design(puma_case):
     return design_gains(case.robot, sensors)
 
 
-def _check_constraints(robot, design: GainDesign, rate: float, h: float) -> None:
+def _check_constraints(robot, design: GainDesign, rate: float, h: float, margin: float) -> None:
     """(17), (22), the rate and the stable period, each recomputed independently."""
     gains = design.gains
     m = gains.matrices(robot.K, robot.B3)
@@ -77,7 +77,8 @@ def _check_constraints(robot, design: GainDesign, rate: float, h: float) -> None
     assert design.rate >= rate
     observer = flexobs.Observer(robot, gains, ConstantReference(np.zeros(robot.nv)))
     assert max_sample_period(observer) >= h
-    assert design.max_sample_period >= h
+    # the search asks stability at 1.25 h per joint; coupling may take a little of it
+    assert design.max_sample_period >= margin * h
 
 
 def _simulated(case, run, gains) -> tuple[np.ndarray, np.ndarray]:
@@ -90,10 +91,12 @@ def _simulated(case, run, gains) -> tuple[np.ndarray, np.ndarray]:
 # ---------------------------------------------------------------------- the per-joint model
 def test_joint_model_equals_the_full_prediction_for_one_joint(pendulum_case):
     """For 1 DOF the search's own error recursion is the full one: same RMS as predict_error."""
-    case, _, sensors = pendulum_case
+    case, _, quantized = pendulum_case
     robot = case.robot
     rng = np.random.default_rng(3)
-    for _ in range(3):
+    noisy = flexobs.Sensors(1000.0, {"link_counts": 2**12, "motor_counts": 2**15,
+                                     "link_noise": 1e-4, "torque_noise": 0.05}, {})  # fmt: skip
+    for sensors in (quantized, noisy, quantized):
         gains = flexobs.ObserverGains(
             k1=float(rng.uniform(1, 50)), k2=float(rng.uniform(1, 50)),
             P1=float(rng.uniform(1, 200)), P3=float(rng.uniform(1, 200)),
@@ -122,19 +125,36 @@ def test_joint_model_follows_the_coupled_puma_on_the_main_axes(puma_case):
         np.testing.assert_allclose(mine, [full.link_rms[j], full.motor_rms[j]], rtol=0.2)
 
 
+def test_joint_model_with_the_wrist_coupling_follows_the_designed_puma(puma_case, puma_design):
+    """With designed gains the wrist's spring noise reaches the other links through B1⁻¹; with
+    the per-joint model's cross term, joints 1-4 stay within a factor 0.75-2.5 of the coupled
+    prediction (measured 0.84-2.0 at three configurations: the term errs on the high side on
+    joint 2), the motor side within 1 %. Without the term joint 4 falls to ~0.5."""
+    case, _, sensors = puma_case
+    robot = case.robot
+    gains = puma_design.gains
+    q = sampled_configurations(robot, 1, 5)[1:]
+    joints = design_module._joints(robot, sensors, np.vstack([q, q]), H)
+    full = predict_error(robot, gains, sensors, sample_period=H, configurations=q)
+    for j in range(4):
+        mine = np.sqrt(design_module._paper_variances(gains, joints[j], j, 6, H) / 2)
+        assert 0.75 < mine[0] / full.link_rms[j] < 2.5, j
+        assert mine[1] == pytest.approx(full.motor_rms[j], rel=0.01)
+
+
 # ---------------------------------------------------------------------- constraints
 def test_pendulum_design_meets_every_constraint(pendulum_case, pendulum_design):
-    _check_constraints(pendulum_case[0].robot, pendulum_design, 2.0, H)
+    _check_constraints(pendulum_case[0].robot, pendulum_design, 2.0, H, 1.24)  # 1 DOF: exact
 
 
 def test_puma_design_meets_every_constraint(puma_case, puma_design):
-    _check_constraints(puma_case[0].robot, puma_design, 2.0, H)
+    _check_constraints(puma_case[0].robot, puma_design, 2.0, H, 1.15)  # measured 1.248
 
 
 def test_a_faster_rate_and_a_longer_period_are_met(pendulum_case):
     case, _, sensors = pendulum_case
     design = design_gains(case.robot, sensors, 2e-3, rate=15.0)
-    _check_constraints(case.robot, design, 15.0, 2e-3)
+    _check_constraints(case.robot, design, 15.0, 2e-3, 1.24)
     assert design.sample_period == 2e-3
 
 
@@ -261,3 +281,10 @@ def test_a_coupled_robot_that_misses_is_refused(pendulum_case, monkeypatch):
     monkeypatch.setattr(design_module, "max_sample_period", lambda *args, **kwargs: 1e-4)
     with pytest.raises(GainError, match="miss on the coupled robot"):
         design_gains(case.robot, sensors, budget=16)
+
+
+def test_a_larger_period_margin_is_kept(pendulum_case):
+    """period_margin = 2: the 1-DOF design is stable up to twice the period (exact for 1 DOF)."""
+    case, _, sensors = pendulum_case
+    design = design_gains(case.robot, sensors, period_margin=2.0, budget=64)
+    assert design.max_sample_period >= 1.99 * H  # the period bound's bisection: 1e-12 relative

@@ -68,6 +68,8 @@ _SUM_SPAN = 20.0
 #: Rates below this [1/s] are summed as if this (the paper's gains decay at about 1 1/s).
 _SLOWEST_SUMMED = 0.05
 #: The half-width [in ln] of the first random search around the centre of each parameter.
+#: h x the locked-motor frequency below which the spring-matched link poles are in reach.
+_MATCHED_FREQUENCY = 0.3
 _SPREAD = np.array([3.0, 2.0, 3.0, 2.0, 1.5, 3.0])
 
 
@@ -149,9 +151,11 @@ class _Joint:
     K: float  # [N·m/rad]
     B3: float  # [kg·m²]
     noise: np.ndarray  # (3,) link, motor, torque standard deviations [rad, rad, N·m]
+    cross: np.ndarray  # (c,) std of the other joints' spring noise in ξ2_j' [rad/s²]
 
 
-def _joints(robot: ElasticRobot, sensors: Sensors, configurations: np.ndarray) -> list[_Joint]:
+def _joints(robot: ElasticRobot, sensors: Sensors, configurations: np.ndarray,
+            h_design: float = math.inf) -> list[_Joint]:  # fmt: skip
     n = robot.nv
     link_noise, motor_noise = sensors.equivalent_noise(robot.joint_names, robot.joint_types)
     torque_noise = sensors.for_joints(robot.joint_names, robot.joint_types).torque_noise
@@ -160,12 +164,22 @@ def _joints(robot: ElasticRobot, sensors: Sensors, configurations: np.ndarray) -
     zero = np.zeros(n)
     inv_b = np.empty((len(configurations), n))
     gravity = np.empty((len(configurations), n))
+    cross = np.empty((len(configurations), n))
     for index, q in enumerate(configurations):
         # At rest with ξ3 = y1: τ̂ = 0, and FD(q, 0, 0) = -B1⁻¹ h(q) has the q-derivative below.
         pin.computeABADerivatives(model, data, q, zero, zero)
         minv = np.array(data.Minv)
         minv = np.triu(minv) + np.triu(minv, 1).T  # Pinocchio fills the upper triangle
         inv_b[index] = np.diag(minv)
+        # Coupling the decoupled model would miss: a link-encoder error d_i of another joint
+        # enters ξ2_j' as (B1⁻¹)_ji (P1_i - K_i) d_i (10.2), white noise of this standard
+        # deviation. Joints whose locked-motor frequency sqrt(K_i (B1⁻¹)_ii) is within reach of
+        # the sampled observer get P1_i ≈ K_i (_search_joint) and add nothing; the others (the
+        # wrist) keep P1_i ≪ K_i and add (B1⁻¹)_ji K_i d_i.
+        unmatched = np.sqrt(np.diag(robot.K) * np.diag(minv)) > _MATCHED_FREQUENCY / h_design
+        spring = minv * (np.diag(robot.K) * link_noise * unmatched)[None, :]
+        np.fill_diagonal(spring, 0.0)
+        cross[index] = np.sqrt(np.sum(spring**2, axis=1))
         gravity[index] = np.diag(np.array(data.ddq_dq))
     joints = []
     for j in range(n):
@@ -177,6 +191,7 @@ def _joints(robot: ElasticRobot, sensors: Sensors, configurations: np.ndarray) -
                 K=float(robot.K[j, j]),
                 B3=float(robot.B3[j, j]),
                 noise=np.array([link_noise[j], motor_noise[j], torque_noise[j]], dtype=float),
+                cross=cross[pick, j],
             )
         )
     return joints
@@ -204,7 +219,7 @@ def _gains_from_poles(theta: np.ndarray, k1: float, k2: float, joint: _Joint) ->
 
 
 def _joint_matrices(gains: np.ndarray, k1: float, k2: float, joint: _Joint, c: int):
-    """Batched A (N, 4, 4), B_y (N, 4, 3) of one joint's (10) at configuration ``c``."""
+    """Batched A (N, 4, 4), B (N, 4, 4) of one joint's (10) at configuration ``c``."""
     H11, P1, H32, P3, H31, P4 = gains.T
     inv_b, gravity, K, B3 = joint.inv_b[c], joint.gravity[c], joint.K, joint.B3
     H12 = -H31 * P3 / P1  # (17)
@@ -221,7 +236,7 @@ def _joint_matrices(gains: np.ndarray, k1: float, k2: float, joint: _Joint, c: i
     A[:, 2, 3] = 1.0
     A[:, 3, 0] = -k2 * H31  # (10.4), H̃41 = k2 H31
     A[:, 3, 2] = -(K / B3 + H42t)
-    B = np.zeros((N, 4, 3))  # columns: link reading, motor reading, torque
+    B = np.zeros((N, 4, 4))  # columns: link reading, motor reading, other joints, torque
     B[:, 0, 0] = k1 + H11
     B[:, 0, 1] = H12
     B[:, 1, 0] = (P1 - K) * inv_b + k1 * H11 + gravity
@@ -230,7 +245,8 @@ def _joint_matrices(gains: np.ndarray, k1: float, k2: float, joint: _Joint, c: i
     B[:, 2, 1] = k2 + H32
     B[:, 3, 0] = K / B3 + k2 * H31
     B[:, 3, 1] = H42t
-    B[:, 3, 2] = 1.0 / B3
+    B[:, 1, 2] = 1.0  # the other joints' spring noise (_joints)
+    B[:, 3, 3] = 1.0 / B3
     return A, B
 
 
@@ -250,7 +266,6 @@ def _evaluate(gains, k1, k2, joint: _Joint, h: float, rate: float, margin: float
     safe = np.where(valid[:, None], gains, 1.0)
     variances = np.zeros((N, 2))
     slowest = np.full(N, np.inf)
-    W = joint.noise**2
     eye = np.eye(4)
     for c in range(joint.inv_b.size):
         A, B = _joint_matrices(safe, k1, k2, joint, c)
@@ -265,10 +280,11 @@ def _evaluate(gains, k1, k2, joint: _Joint, h: float, rate: float, margin: float
         Phi[:, :4, :4] = eye + 1.5 * h * A
         Phi[:, :4, 4:] = -0.5 * h * eye
         Phi[:, 4:, :4] = A
-        Gamma = np.zeros((N, 8, 3))
-        Gamma[:, :4, :2] = 1.5 * h * B[:, :, :2]
-        Gamma[:, :4, 2] = h * B[:, :, 2]
-        Gamma[:, 4:, :2] = B[:, :, :2]
+        W = np.array([joint.noise[0], joint.noise[1], joint.cross[c], joint.noise[2]]) ** 2
+        Gamma = np.zeros((N, 8, 4))
+        Gamma[:, :4, :3] = 1.5 * h * B[:, :, :3]
+        Gamma[:, :4, 3] = h * B[:, :, 3]
+        Gamma[:, 4:, :3] = B[:, :, :3]
         sigma = np.einsum("nik,k,njk->nij", Gamma, W, Gamma)
         power = np.where(valid[:, None, None], Phi, 0.0)
         span = _SUM_SPAN / (h * max(rate, _SLOWEST_SUMMED))
@@ -295,23 +311,34 @@ def _paper_variances(gains: ObserverGains, joint: _Joint, j: int, n: int, h: flo
     return variances[0]
 
 
-def _search_joint(k1, k2, joint, h, rate, margin, scale, rng, candidates, centre=None):
+def _search_joint(k1, k2, joint, h, rate, margin, scale, rng, candidates, centre=None,
+                  rounds=4):  # fmt: skip
     """Best θ (6,), its objective and the best slowest rate seen (stable candidates)."""
     if centre is None:
-        # Centre: link poles near sqrt(K (B1⁻¹)_jj) / 10, motor near sqrt(K / B3) / 10, bounded by
-        # a fraction of the Nyquist rate; both at least above k1, k2.
+        # Two starts. Generic: link poles near sqrt(K (B1⁻¹)_jj) / 4, motor near sqrt(K / B3) / 4,
+        # bounded by a fraction of the Nyquist rate, at least k1, k2. Spring-matched: the link
+        # pair at the locked-motor frequency sqrt(K (B1⁻¹)_jj), lightly damped (decay 1.5 x
+        # rate), where P1 ≈ K cancels the spring term (P1 - K) B1⁻¹ of a link-encoder error in
+        # (10.2); stable only when that frequency is well below 1 / h.
         nyquist = math.pi / h
-        w_link = min(math.sqrt(joint.K * float(np.mean(joint.inv_b))), 0.3 * nyquist)
-        w_motor = min(math.sqrt(joint.K / joint.B3), 0.3 * nyquist)
-        centre = np.array([math.log(max(w_link / 4, k1)), -0.5, math.log(max(w_motor / 4, k2)),
-                           -0.5, 0.5, 0.0])  # fmt: skip
+        locked = math.sqrt(joint.K * float(np.mean(joint.inv_b)))
+        w_link = min(locked, 0.3 * nyquist)
+        w_motor = math.log(max(min(math.sqrt(joint.K / joint.B3), 0.3 * nyquist) / 4, k2))
+        damping = math.log(min(max(1.5 * rate, k1) / locked, 1.0))
+        starts = [
+            np.array([math.log(max(w_link / 4, k1)), -0.5, w_motor, -0.5, 0.5, 0.0]),
+            np.array([math.log(locked), damping, w_motor, -0.5, 0.5, 0.0]),
+        ]
         spread = _SPREAD
     else:
+        starts = [centre]
         spread = _SPREAD * 0.3
-    best_theta, best_value, best_rate = centre, math.inf, -math.inf
-    for _ in range(4):
-        theta = centre + spread * rng.uniform(-1.0, 1.0, size=(candidates, 6))
-        theta[0] = centre
+    best_theta, best_value, best_rate = starts[0], math.inf, -math.inf
+    for round_ in range(rounds):
+        centres = starts if round_ == 0 else [best_theta]
+        theta = np.vstack([c + spread * rng.uniform(-1.0, 1.0, size=(candidates, 6))
+                           for c in centres])  # fmt: skip
+        theta[:: candidates] = centres
         gains = _gains_from_poles(theta, k1, k2, joint)
         variances, slowest = _evaluate(gains, k1, k2, joint, h, rate, margin)
         value = variances[:, 0] / scale[0] + variances[:, 1] / scale[1]
@@ -321,46 +348,60 @@ def _search_joint(k1, k2, joint, h, rate, margin, scale, rng, candidates, centre
         index = int(np.argmin(value))
         if value[index] < best_value:
             best_value, best_theta = float(value[index]), theta[index].copy()
-        centre = best_theta
         spread = spread * 0.4
     return best_theta, best_value, best_rate
 
 
 def _search(joints, h, rate, margin, scales, rng, budget):
-    """Outer grid over (k1, k2), inner per-joint searches; returns k1, k2, θ per joint."""
-    best = None
+    """Outer grid over (k1, k2), inner per-joint searches; returns k1, k2, θ per joint.
+
+    A coarse pass ranks a 4 x 4 log grid of (k1, k2) with half the budget, the neighbours of
+    the best pair (x 0.5, x 2) are searched from its gains, and the chosen pair gets a fresh
+    search with twice the budget and a polish of the best gains, joint by joint.
+    """
     best_rates = np.full(len(joints), -math.inf)
     grid = np.geomspace(1.0, 1000.0, 4)
-    pairs = [(a, b) for a in grid for b in grid]
     results = {}
+    small = max(budget // 2, 4)
 
-    def total(k1, k2, centres=None):
-        thetas, value = [], 0.0
+    def total(k1, k2, centres=None, candidates=small, rounds=3):
+        thetas, values = [], []
         for j, joint in enumerate(joints):
             centre = None if centres is None else centres[j]
-            theta, v, r = _search_joint(k1, k2, joint, h, rate, margin, scales[j], rng, budget,
-                                        centre)  # fmt: skip
+            theta, v, r = _search_joint(k1, k2, joint, h, rate, margin, scales[j], rng,
+                                        candidates, centre, rounds)  # fmt: skip
             best_rates[j] = max(best_rates[j], r)
             thetas.append(theta)
-            value += v
-        results[(k1, k2)] = (value, thetas)
-        return value
+            values.append(v)
+        return thetas, np.array(values)
 
-    for k1, k2 in pairs:
-        total(k1, k2)
-    (k1, k2), (value, thetas) = min(results.items(), key=lambda item: item[1][0])
-    if math.isfinite(value):
-        for factor1 in (0.5, 1.0, 2.0):
-            for factor2 in (0.5, 1.0, 2.0):
-                if factor1 == factor2 == 1.0:
-                    continue
-                total(k1 * factor1, k2 * factor2, thetas)
-        (k1, k2), (value, thetas) = min(results.items(), key=lambda item: item[1][0])
-        # A last polish of every joint at the chosen pair.
-        total(k1, k2, thetas)
-        (k1, k2), (value, thetas) = min(results.items(), key=lambda item: item[1][0])
-        best = (k1, k2, thetas)
-    return best, value, best_rates
+    def keep(k1, k2, thetas, values):
+        old = results.get((k1, k2))
+        if old is not None:  # joint by joint, the better of the two
+            better = values < old[1]
+            thetas = [new if b else was for new, was, b in zip(thetas, old[0], better,
+                                                                strict=True)]  # fmt: skip
+            values = np.where(better, values, old[1])
+        results[(k1, k2)] = (thetas, values)
+
+    def chosen():
+        return min(results.items(), key=lambda item: float(np.sum(item[1][1])))
+
+    for k1 in grid:
+        for k2 in grid:
+            keep(k1, k2, *total(k1, k2))
+    (k1, k2), (thetas, values) = chosen()
+    if not math.isfinite(float(np.sum(values))):
+        return None, math.inf, best_rates
+    for factor1 in (0.5, 1.0, 2.0):
+        for factor2 in (0.5, 1.0, 2.0):
+            if factor1 != 1.0 or factor2 != 1.0:
+                keep(k1 * factor1, k2 * factor2, *total(k1 * factor1, k2 * factor2, thetas))
+    (k1, k2), (thetas, values) = chosen()
+    keep(k1, k2, *total(k1, k2, None, 2 * budget, 5))
+    keep(k1, k2, *total(k1, k2, results[(k1, k2)][0], budget, 4))
+    thetas, values = results[(k1, k2)]
+    return (k1, k2, thetas), float(np.sum(values)), best_rates
 
 
 def _positive(value, name: str, unit: str) -> float:
@@ -445,7 +486,7 @@ def design_gains(
     configurations = np.asarray(configurations, dtype=float).reshape(-1, n)
 
     paper_gains = default_gains(robot)
-    joints = _joints(robot, sensors, configurations)
+    joints = _joints(robot, sensors, configurations, h)
     scales = []
     for j, joint in enumerate(joints):
         variances = _paper_variances(paper_gains, joint, j, n, h)
