@@ -236,6 +236,7 @@ def test_gains_auto_needs_the_sensors_and_designs_for_them(runs, tmp_path, capsy
     code = main(["estimate", "--robot", "elastic_pendulum", str(log), "--out", str(out),
                  "--gains", "auto", "--sensors", str(sensors_file)])  # fmt: skip
     assert code == 0
+    assert f"gains designed for {sensors_file}" in capsys.readouterr().out
     designed, _ = _rms_errors(out, truth, robot.joint_names)
     paper_out = tmp_path / "paper.csv"
     assert main(["estimate", "--robot", "elastic_pendulum", str(log), "--out", str(paper_out)]) == 0

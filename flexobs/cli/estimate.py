@@ -289,8 +289,13 @@ def run_estimate(args: argparse.Namespace) -> int:
         motor_topic=args.motor_topic,
     )
     gains = ""
-    if args.estimator == "observer" and args.gains is None:
-        gains = f", gains {default_gains_name(robot)}"
+    if args.estimator == "observer":
+        if args.gains is None:
+            gains = f", gains {default_gains_name(robot)}"
+        elif args.gains == "auto":
+            gains = f", gains designed for {args.sensors} (k1 {estimator.observer.gains.k1:g})"
+        else:
+            gains = f", gains {args.gains}"
     print(
         f"{run.samples} samples, t = {run.t_first:g} to {run.t_last:g} s, estimated by "
         f"{estimator.name}{gains} at {run.rows_per_second:,.0f} samples/s; wrote {run.out}"

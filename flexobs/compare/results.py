@@ -190,7 +190,11 @@ class Comparison:
         from matplotlib.figure import Figure
 
         cases = list(dict.fromkeys(row.case for row in self.rows)) or list(self.cases)
-        estimators = list(dict.fromkeys(row.estimator for row in self.rows))
+        order = ("observer", "observer-designed", "finite-difference", "high-gain", "ekf")
+        estimators = sorted(
+            dict.fromkeys(row.estimator for row in self.rows),
+            key=lambda name: order.index(name) if name in order else len(order),
+        )  # the observer's two rows side by side, whichever setting has which
         figure = Figure(figsize=(11, 3.6 * max(len(cases), 1)), layout="constrained")
         FigureCanvasAgg(figure)
         colours = {"observer": "tab:red", "observer-designed": "tab:orange",
