@@ -76,7 +76,7 @@ def test_estimate_recovers_the_true_velocities_from_an_ideal_log(runs, tmp_path,
 @pytest.mark.parametrize("name", ["pendulum", "puma560"])
 def test_estimate_on_quantized_logs_stays_within_the_noise_the_encoders_cause(runs, tmp_path, name):
     # 14-bit link and 17-bit motor encoders: the paper's gains amplify the quantization (the
-    # comparison of the README quantifies it; gain design is the next step). Measured RMS
+    # comparison of the README quantifies it; --gains auto designs against it). Measured RMS
     # link-velocity errors: 0.012 rad/s (pendulum), 0.085 rad/s on the PUMA's wrist joint 5;
     # the bound (twice that) checks the estimate stays bounded and close to the truth.
     robot, log, truth = runs[name, "quantized"]
