@@ -288,3 +288,23 @@ def test_a_larger_period_margin_is_kept(pendulum_case):
     case, _, sensors = pendulum_case
     design = design_gains(case.robot, sensors, period_margin=2.0, budget=64)
     assert design.max_sample_period >= 1.99 * H  # the period bound's bisection: 1e-12 relative
+
+
+def test_the_per_joint_gravity_stiffness_is_that_of_the_arm_at_rest():
+    # At rest the springs hold the links (ElasticRobot.rest_state): the torque on the links is
+    # h(q0), and the per-joint model's gravity stiffness is ∂FD_j/∂q_j at that torque, checked
+    # by central differences of ABA (step 1e-6 rad: truncation ~1e-12 relative, rounding
+    # ~1e-10 of accelerations up to 1e4 rad/s² per rad).
+    robot = flexobs.models.load("puma560")
+    q0 = np.array([0.2, -0.6, 0.9, 0.3, -0.5, 0.4])
+    sensors = flexobs.Sensors.from_toml(flexobs.models.robot_urdf("puma560").with_name(
+        "puma560.sensors.toml"))  # fmt: skip
+    joints = design_module._joints(robot, sensors, np.vstack([q0, q0]))
+    hold = robot.rest_state(q0)[1]
+    step = 1e-6
+    for j, joint in enumerate(joints):
+        dq = np.zeros(6)
+        dq[j] = step
+        expected = (robot.fd(q0 + dq, np.zeros(6), hold)[j]
+                    - robot.fd(q0 - dq, np.zeros(6), hold)[j]) / (2 * step)  # fmt: skip
+        np.testing.assert_allclose(joint.gravity, expected, rtol=1e-5, atol=1e-6)

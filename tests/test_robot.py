@@ -537,3 +537,23 @@ def test_table_lists_each_coupling_with_its_units(panda: ElasticRobot) -> None:
         f"  K[{names[6]}, {names[7]}] = 4 N·m/m",
     ]
     assert table[1] == "source: a pinocchio.Model in memory"
+
+
+def test_rest_state_is_an_equilibrium_of_model_1():
+    # A full, coupled K: at rest_state with its torque the plant (1) does not move at all.
+    robot = flexobs.models.load("puma560")
+    coupled = flexobs.ElasticRobot(robot.model, _coupling(robot.K), robot.rotor_inertia)
+    q1 = np.array([0.3, -0.7, 1.1, 0.2, -0.4, 0.9])
+    state, u = coupled.rest_state(q1)
+    np.testing.assert_array_equal(state[0], q1)
+    np.testing.assert_array_equal(state[[1, 3]], 0.0)
+    # Tolerance: rounding of forces up to 40 N·m against accelerations of links down to 1e-5
+    # kg·m² inertia gives ~1e-9 rad/s².
+    np.testing.assert_allclose(coupled.plant_derivative(state.reshape(-1), u), 0.0, atol=1e-8)
+    np.testing.assert_allclose(u, coupled.K @ (state[2] - state[0]), rtol=1e-12, atol=1e-12)
+
+
+def _coupling(K):
+    """K made fully coupled: D (0.8 I + 0.2 11ᵀ) D with D² its diagonal, still SPD."""
+    d = np.sqrt(np.diag(K))
+    return K + 0.2 * (np.outer(d, d) - np.diag(d**2))

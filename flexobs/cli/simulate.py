@@ -346,9 +346,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     q0 = _vector(args.q0, robot, "--q0", reference.evaluate(0.0)[0].copy())
     controller = TrackingController(robot, reference)
     n = robot.nv
-    x0 = np.zeros(4 * n)
-    x0[:n] = q0
-    x0[2 * n : 3 * n] = q0 + np.linalg.solve(robot.K, robot.h(q0))  # K (q1 - q2) + h = 0
+    x0 = robot.rest_state(q0)[0].reshape(-1)  # K (q1 - q2) + h = 0
     if sensing is not None:
         return record_to_log(sensing, robot, controller, reference, x0, args.t_final)
     observer = Observer(robot, gains, reference)

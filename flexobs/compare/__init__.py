@@ -94,6 +94,7 @@ errors) and ``comparison.png`` (grouped bars, one panel per case, log scale).
 
 from __future__ import annotations
 
+from ..estimators.catalogue import EKF_NOISE_FLOOR as EKF_NOISE_FLOOR
 from .cases import (
     CASES,
     MODEL_ERROR,
@@ -119,7 +120,6 @@ from .metrics import velocity_errors
 from .results import Comparison, ComparisonRow
 from .run import COMPARED, DESIGNED, run_comparison
 from .tuning import DEFAULT_GRIDS, Tuning, estimator_options, tune_estimator
-from .tuning import EKF_NOISE_FLOOR as EKF_NOISE_FLOOR
 
 __all__ = [
     "COMPARED",

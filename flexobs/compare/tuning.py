@@ -6,10 +6,12 @@ import math
 from dataclasses import dataclass, field
 from numbers import Real
 
-import numpy as np
-
 from ..errors import ArgumentError, EstimationError
-from ..estimators.catalogue import default_gains_name, make_estimator
+from ..estimators.catalogue import (
+    default_gains_name,
+    ekf_noise_options,
+    make_estimator,
+)
 from ..model.robot import ElasticRobot
 from ..sensors import Sensors
 from ._json import _jsonable
@@ -18,7 +20,6 @@ from .metrics import _estimate, velocity_errors
 __all__ = ["DEFAULT_GRIDS", "Tuning", "tune_estimator", "estimator_options"]
 
 #: The EKF's measurement noise where the readings are exact [rad].
-EKF_NOISE_FLOOR = 1e-7
 #: Tuning grids. finite-difference: low-pass cutoffs [Hz] (None: no filter); high-gain:
 #: bandwidths [rad/s]; ekf: process-noise densities [(rad/s²)²·s] on the link and the motor
 #: accelerations, every pair searched.
@@ -66,16 +67,10 @@ class Tuning:
 def estimator_options(name: str, robot: ElasticRobot, sensors: Sensors) -> dict:
     """Options every run of ``name`` takes from the sensors: the EKF's measurement noise.
 
-    The EKF's ``link_noise`` and ``motor_noise`` [rad] are the sensors' equivalent noise
-    (quantization step / sqrt(12) and noise, in squares), at least :data:`EKF_NOISE_FLOOR`.
+    The EKF's ``link_noise`` and ``motor_noise`` [rad]: the sensors' equivalent noise, as
+    :func:`~flexobs.estimators.catalogue.ekf_noise_options` gives it.
     """
-    if name != "ekf":
-        return {}
-    link, motor = sensors.equivalent_noise(robot.joint_names, robot.joint_types)
-    return {
-        "link_noise": np.maximum(link, EKF_NOISE_FLOOR),
-        "motor_noise": np.maximum(motor, EKF_NOISE_FLOOR),
-    }
+    return ekf_noise_options(robot, sensors) if name == "ekf" else {}
 
 
 def _check_grid(name: str, grid):

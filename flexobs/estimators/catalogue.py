@@ -35,6 +35,7 @@ __all__ = [
     "GAIN_PRESETS",
     "default_gains",
     "default_gains_name",
+    "ekf_noise_options",
     "gains_preset",
     "make_estimator",
 ]
@@ -146,7 +147,18 @@ def make_estimator(
     from .ekf import ExtendedKalmanFilter
 
     if sensors is not None:
-        link, motor = sensors.equivalent_noise(robot.joint_names, robot.joint_types)
-        options.setdefault("link_noise", np.maximum(link, EKF_NOISE_FLOOR))
-        options.setdefault("motor_noise", np.maximum(motor, EKF_NOISE_FLOOR))
+        options = {**ekf_noise_options(robot, sensors), **options}
     return ExtendedKalmanFilter(robot, **options)
+
+
+def ekf_noise_options(robot: ElasticRobot, sensors) -> dict:
+    """The EKF's ``link_noise`` and ``motor_noise`` [rad or m] for readings from ``sensors``.
+
+    The sensors' equivalent noise per encoder (quantization step / √12 and noise, in squares),
+    at least :data:`EKF_NOISE_FLOOR` so that exact readings still get a positive covariance.
+    """
+    link, motor = sensors.equivalent_noise(robot.joint_names, robot.joint_types)
+    return {
+        "link_noise": np.maximum(link, EKF_NOISE_FLOOR),
+        "motor_noise": np.maximum(motor, EKF_NOISE_FLOOR),
+    }

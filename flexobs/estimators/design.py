@@ -166,8 +166,9 @@ def _joints(robot: ElasticRobot, sensors: Sensors, configurations: np.ndarray,
     gravity = np.empty((len(configurations), n))
     cross = np.empty((len(configurations), n))
     for index, q in enumerate(configurations):
-        # At rest with ξ3 = y1: τ̂ = 0, and FD(q, 0, 0) = -B1⁻¹ h(q) has the q-derivative below.
-        pin.computeABADerivatives(model, data, q, zero, zero)
+        # At rest (ElasticRobot.rest_state, the linearisation of noise.predict_error): the
+        # springs hold the links, τ̂ = h(q), so FD = 0 and ∂FD/∂q = -B1⁻¹ ∂h/∂q below.
+        pin.computeABADerivatives(model, data, q, zero, robot.rest_state(q)[1])
         minv = np.array(data.Minv)
         minv = np.triu(minv) + np.triu(minv, 1).T  # Pinocchio fills the upper triangle
         inv_b[index] = np.diag(minv)

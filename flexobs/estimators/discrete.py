@@ -200,8 +200,9 @@ class StreamingObserver(StreamingEstimator):
             self._advance_rk4(t, period, y1, y2, u)
         self._period_new = period
         self._u_new[:] = u
-        self._y1_new[:] = y1
-        self._y2_new[:] = y2
+        if self.method == "rk4":  # interpolates from the last samples; AB2 needs only g
+            self._y1_new[:] = y1
+            self._y2_new[:] = y2
         self._write_estimate(t, self._xi_new, y1, y2, out)
 
     def _accept(self) -> None:
@@ -210,9 +211,10 @@ class StreamingObserver(StreamingEstimator):
             history = self._history
             history[1] = history[0]  # g_{k-1} <- g_k
             history[0] = self._g_new  # g_k <- g_{k+1}
+        else:
+            self._y1, self._y1_new = self._y1_new, self._y1
+            self._y2, self._y2_new = self._y2_new, self._y2
         self._u, self._u_new = self._u_new, self._u
-        self._y1, self._y1_new = self._y1_new, self._y1
-        self._y2, self._y2_new = self._y2_new, self._y2
         self._period = self._period_new
 
     # ------------------------------------------------------------------ the two steps

@@ -125,14 +125,11 @@ def error_dynamics(observer: Observer, q, sample_period: float):
     """
     n = observer.n
     h = float(sample_period)
-    q = np.asarray(q, dtype=float)
-    zero = np.zeros(n)
     # Rest at q: the springs hold the links against gravity, q2 = q + K⁻¹ h(q), u = h(q).
-    robot = observer.robot
-    gravity = robot.h(q)
-    q2 = q + np.linalg.solve(robot.K, gravity)
-    xi = observer.initial_state(0.0, np.vstack([q, zero, q2, zero]), q, q2)
-    jacobian = observer.derivative_jacobian(0.0, xi, q, q2, gravity)  # (4n, 7n)
+    rest, hold = observer.robot.rest_state(q)
+    q, q2 = rest[0], rest[2]
+    xi = observer.initial_state(0.0, rest, q, q2)
+    jacobian = observer.derivative_jacobian(0.0, xi, q, q2, hold)  # (4n, 7n)
     J = jacobian[:, : 4 * n]
     B_y = jacobian[:, 4 * n : 6 * n]
     B_u = jacobian[:, 6 * n : 7 * n]

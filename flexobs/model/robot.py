@@ -197,6 +197,23 @@ class ElasticRobot:
         q1 = as_vector(q1, self.nv, "q1")
         return pin.computeGeneralizedGravity(self.model, self._data, q1).copy()
 
+    def rest_state(self, q1) -> tuple[np.ndarray, np.ndarray]:
+        """The robot at rest at link positions ``q1``: the springs hold the links against gravity.
+
+        Returns
+        -------
+        state : numpy.ndarray, shape (4, n)
+            (q1, 0, q2, 0) with q2 = q1 + K⁻¹ h(q1), so that K (q1 - q2) + h(q1) = 0 [rad, rad/s].
+        u : numpy.ndarray, shape (n,)
+            The motor torque that holds the motors there, K (q2 - q1) = h(q1) [N·m or N].
+        """
+        q1 = as_vector(q1, self.nv, "q1")
+        u = self.h(q1)
+        state = np.zeros((4, self.nv))
+        state[0] = q1
+        state[2] = q1 + np.linalg.solve(self.K, u)
+        return state, u
+
     def rnea(self, q1, v, a) -> np.ndarray:
         """Rigid inverse dynamics B1 a + C1 v + h, shape (n,) [N·m]."""
         q1 = as_vector(q1, self.nv, "q1")
