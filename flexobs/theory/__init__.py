@@ -1,0 +1,1 @@
+"""Theorem 1 in numbers: robot bounds, certificates and the Lyapunov monitor."""
