@@ -17,12 +17,14 @@ import sys
 import warnings
 
 from ..errors import FlexobsError
+from .certify import add_certify_parser
 from .compare import add_compare_parser
 from .estimate import add_estimate_parser
 from .examples import add_example_parsers
 from .replay import add_replay_parser
 from .robots import add_info_parser, add_robots_parser
 from .simulate import add_simulate_parser
+from .sweep import add_sweep_parser
 
 __all__ = ["main", "build_parser"]
 
@@ -51,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_estimate_parser(subparsers)
     add_example_parsers(subparsers)
     add_compare_parser(subparsers)
+    add_certify_parser(subparsers)
+    add_sweep_parser(subparsers)
     return parser
 
 
