@@ -54,13 +54,24 @@ class ElasticParameters:
 
 
 def elastic_parameters_path(urdf_path: str | Path) -> Path:
-    """The elastic-parameters file kept beside a URDF: ``<stem>.elastic.toml``."""
+    """The elastic-parameters file kept beside a URDF: ``<stem>.elastic.toml``.
+
+    Parameters
+    ----------
+    urdf_path : str or pathlib.Path
+        The URDF file.
+    """
     urdf_path = Path(urdf_path)
     return urdf_path.with_name(urdf_path.stem + ".elastic.toml")
 
 
 def read_elastic_parameters(path: str | Path) -> ElasticParameters:
     """Read an elastic-parameters TOML file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The TOML file.
 
     Raises
     ------

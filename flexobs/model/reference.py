@@ -36,8 +36,13 @@ __all__ = [
 class Reference:
     """Base class: a reference trajectory for ``n`` link coordinates.
 
-    Subclasses implement :meth:`_fill`, writing qd, qd', qd'' at time ``t`` into a (3, n) array,
-    and, when they can, :meth:`_fill_derivatives`, writing qd and four derivatives into (5, n).
+    Subclasses implement ``_fill``, writing qd, qd', qd'' at time ``t`` into a (3, n) array,
+    and, when they can, ``_fill_derivatives``, writing qd and four derivatives into (5, n).
+
+    Parameters
+    ----------
+    n : int
+        Number of link coordinates [count].
 
     Attributes
     ----------
@@ -61,6 +66,13 @@ class Reference:
         """qd, qd', qd'' at time ``t`` [s], shape (3, n) [rad, rad/s, rad/s²].
 
         Without ``out`` the returned array is an internal buffer, valid until the next call.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        out : numpy.ndarray, shape (3, n), optional
+            Where to write the result [rad, rad/s, rad/s²].
         """
         if t != self._cache_t:
             self._fill(float(t), self._cache)
@@ -75,12 +87,25 @@ class Reference:
 
         For callers that ask at instants of their own (a controller differentiating at t ± h)
         and must not evict the shared instant from the cache.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        out : numpy.ndarray, shape (3, n)
+            Where to write the result [rad, rad/s, rad/s²].
         """
         self._fill(float(t), out)
         return out
 
     def evaluate_many(self, t: np.ndarray) -> np.ndarray:
-        """qd, qd', qd'' at each of the times ``t``, shape (N, 3, n)."""
+        """qd, qd', qd'' at each of the times ``t``, shape (N, 3, n) [rad, rad/s, rad/s²].
+
+        Parameters
+        ----------
+        t : array_like, shape (N,)
+            Times [s].
+        """
         t = np.asarray(t, dtype=float).reshape(-1)
         values = np.empty((t.size, 3, self.n))
         for i, time in enumerate(t):
@@ -94,6 +119,13 @@ class Reference:
         :meth:`evaluate_into`. The last two rows are exact when :attr:`exact_derivatives` is
         True; otherwise central differences of qd'' (error O(h²) of qd's fifth and sixth
         derivatives, h = :attr:`difference_step`).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        out : numpy.ndarray, shape (5, n)
+            Where to write the result [rad, rad/s, rad/s², rad/s³, rad/s⁴].
         """
         self._fill_derivatives(float(t), out)
         return out
@@ -176,7 +208,13 @@ class SigmoidReference(Reference):
 
 
 class ConstantReference(Reference):
-    """A constant set point qd [rad] with zero velocity and acceleration."""
+    """A constant set point qd [rad] with zero velocity and acceleration.
+
+    Parameters
+    ----------
+    qd : array_like, shape (n,)
+        The set point [rad].
+    """
 
     def __init__(self, qd) -> None:
         qd = np.atleast_1d(np.asarray(qd, dtype=float))
@@ -203,7 +241,7 @@ class CallableReference(Reference):
     function : callable
         Takes a time [s] and returns three arrays of shape (n,) (or one of shape (3, n)).
     n : int
-        Number of link coordinates.
+        Number of link coordinates [count].
     """
 
     def __init__(self, function: Callable, n: int) -> None:
@@ -287,7 +325,15 @@ class SampledReference(Reference):
 
 
 def as_reference(reference, n: int) -> Reference:
-    """Accept a :class:`Reference` or a callable and check its size against ``n`` joints."""
+    """Accept a :class:`Reference` or a callable and check its size against ``n`` joints.
+
+    Parameters
+    ----------
+    reference : Reference or callable
+        A reference, or a function ``t -> (qd, qd', qd'')`` (see :class:`CallableReference`).
+    n : int
+        Number of link coordinates of the robot [count].
+    """
     if isinstance(reference, Reference):
         if reference.n != n:
             raise ShapeError(f"reference has {reference.n} coordinates, the robot has {n} joints")

@@ -11,7 +11,7 @@ A robot is named in one of three ways:
   ``<stem>.elastic.toml`` beside it.
 
 :func:`load` takes any of them; :func:`robot_names` lists the names; a robot's
-:meth:`~flexobs.ElasticRobot.describe` records which it was, and :func:`robot_from_description`
+:meth:`flexobs.ElasticRobot.describe` records which it was, and :func:`robot_from_description`
 rebuilds it from that record.
 """
 
@@ -130,7 +130,13 @@ def _urdf_folder() -> Path:
 
 
 def bundled_urdf(name: str) -> Path:
-    """Path of a bundled URDF model, ``name`` in :data:`BUNDLED_MODELS`."""
+    """Path of a bundled URDF model, ``name`` in :data:`BUNDLED_MODELS`.
+
+    Parameters
+    ----------
+    name : str
+        Name of the bundled model.
+    """
     if name not in BUNDLED_MODELS:
         raise ModelError(
             f"no bundled model {name!r}; bundled models are {', '.join(BUNDLED_MODELS)}"
@@ -175,14 +181,26 @@ def example_robot_data_share() -> Path:
 
 
 def example_robot_urdf(name: str) -> Path:
-    """Path of a URDF from example-robot-data, ``name`` in :data:`EXAMPLE_ROBOTS`."""
+    """Path of a URDF from example-robot-data, ``name`` in :data:`EXAMPLE_ROBOTS`.
+
+    Parameters
+    ----------
+    name : str
+        Name of the example-robot-data robot.
+    """
     if name not in EXAMPLE_ROBOTS:
         raise ModelError(f"no example-robot-data robot {name!r}; {_valid_names(name)}")
     return example_robot_data_share() / "example-robot-data" / "robots" / EXAMPLE_ROBOTS[name]
 
 
 def robot_urdf(name: str) -> Path:
-    """Path of the URDF of any registry name (see :func:`robot_names`)."""
+    """Path of the URDF of any registry name (see :func:`robot_names`).
+
+    Parameters
+    ----------
+    name : str
+        A registry name.
+    """
     if name in BUNDLED_MODELS:
         return bundled_urdf(name)
     if name in EXAMPLE_ROBOTS:
@@ -198,10 +216,10 @@ def example_robot(name: str, stiffness, rotor_inertia) -> ElasticRobot:
     name : str
         One of :data:`EXAMPLE_ROBOTS`.
     stiffness : float, sequence, mapping or array of shape (n, n)
-        Joint stiffness K, as for :class:`~flexobs.ElasticRobot` [N·m/rad] (revolute joints),
+        Joint stiffness K, as for :class:`flexobs.ElasticRobot` [N·m/rad] (revolute joints),
         [N/m] (prismatic joints).
     rotor_inertia : float, sequence or mapping
-        Diagonal of B3, as for :class:`~flexobs.ElasticRobot` [kg·m²] (revolute), [kg]
+        Diagonal of B3, as for :class:`flexobs.ElasticRobot` [kg·m²] (revolute), [kg]
         (prismatic).
     """
     if stiffness is None or rotor_inertia is None:
@@ -235,7 +253,7 @@ def load(
     name_or_path : str or pathlib.Path
         A name of :func:`robot_names`, or a URDF file.
     stiffness, rotor_inertia : optional
-        As for :class:`~flexobs.ElasticRobot` [N·m/rad or N/m], [kg·m² or kg]. Either one left
+        As for :class:`flexobs.ElasticRobot` [N·m/rad or N/m], [kg·m² or kg]. Either one left
         out comes from ``parameters_file``, else from the ``<stem>.elastic.toml`` beside a
         bundled model or URDF file.
     parameters_file : str or pathlib.Path, optional
@@ -247,7 +265,7 @@ def load(
         For a name that is neither a registry name nor an existing file; the message lists
         the valid names.
     ParameterError, URDFError
-        As for :meth:`ElasticRobot.from_urdf`.
+        As for :meth:`flexobs.ElasticRobot.from_urdf`.
     """
     if isinstance(name_or_path, str) and name_or_path in EXAMPLE_ROBOTS and parameters_file:
         return _from_file(
@@ -303,16 +321,17 @@ def _bundled(name: str, stiffness=None, rotor_inertia=None, parameters_file=None
 
 
 def robot_from_description(description: dict, *, stiffness=None, rotor_inertia=None):
-    """Rebuild a robot from :meth:`ElasticRobot.describe`'s description.
+    """Rebuild a robot from :meth:`flexobs.ElasticRobot.describe`'s description.
 
     Parameters
     ----------
     description : dict
-        As made by :meth:`ElasticRobot.describe`, for instance :attr:`SimulationResult.robot`.
+        As made by :meth:`flexobs.ElasticRobot.describe`, for instance
+        :attr:`flexobs.SimulationResult.robot`.
         A description without a ``source`` (a result file of flexobs 0.1) is rebuilt by its
         ``name`` when that is a registry name.
     stiffness, rotor_inertia : optional
-        As for :class:`ElasticRobot` [N·m/rad or N/m], [kg·m² or kg]; override the stored
+        As for :class:`flexobs.ElasticRobot` [N·m/rad or N/m], [kg·m² or kg]; override the stored
         values.
 
     Returns

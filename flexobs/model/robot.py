@@ -173,19 +173,41 @@ class ElasticRobot:
 
     # ------------------------------------------------------------------ rigid-link terms
     def B1(self, q1) -> np.ndarray:
-        """Link mass matrix B1(q1) by CRBA, shape (n, n) [kg·m²]; armature zero."""
+        """Link mass matrix B1(q1) by CRBA, shape (n, n) [kg·m²]; armature zero.
+
+        Parameters
+        ----------
+        q1 : array_like, shape (n,)
+            Link positions [rad].
+        """
         q1 = as_vector(q1, self.nv, "q1")
         matrix = pin.crba(self.model, self._data, q1)
         return np.triu(matrix) + np.triu(matrix, 1).T
 
     def C1(self, q1, v) -> np.ndarray:
-        """Coriolis matrix C1(q1, v) with B1' - 2 C1 skew-symmetric, shape (n, n) [kg·m²/s]."""
+        """Coriolis matrix C1(q1, v) with B1' - 2 C1 skew-symmetric, shape (n, n) [kg·m²/s].
+
+        Parameters
+        ----------
+        q1 : array_like, shape (n,)
+            Link positions [rad].
+        v : array_like, shape (n,)
+            Link velocities q1' [rad/s].
+        """
         q1 = as_vector(q1, self.nv, "q1")
         v = as_vector(v, self.nv, "v")
         return pin.computeCoriolisMatrix(self.model, self._data, q1, v).copy()
 
     def coriolis(self, q1, v) -> np.ndarray:
-        """Coriolis and centrifugal torques C1(q1, v) v, shape (n,) [N·m]."""
+        """Coriolis and centrifugal torques C1(q1, v) v, shape (n,) [N·m].
+
+        Parameters
+        ----------
+        q1 : array_like, shape (n,)
+            Link positions [rad].
+        v : array_like, shape (n,)
+            Link velocities q1' [rad/s].
+        """
         q1 = as_vector(q1, self.nv, "q1")
         v = as_vector(v, self.nv, "v")
         return pin.nonLinearEffects(self.model, self._data, q1, v) - pin.computeGeneralizedGravity(
@@ -193,12 +215,23 @@ class ElasticRobot:
         )
 
     def h(self, q1) -> np.ndarray:
-        """Gravity torques h(q1), the torque that holds the links still, shape (n,) [N·m]."""
+        """Gravity torques h(q1), the torque that holds the links still, shape (n,) [N·m].
+
+        Parameters
+        ----------
+        q1 : array_like, shape (n,)
+            Link positions [rad].
+        """
         q1 = as_vector(q1, self.nv, "q1")
         return pin.computeGeneralizedGravity(self.model, self._data, q1).copy()
 
     def rest_state(self, q1) -> tuple[np.ndarray, np.ndarray]:
         """The robot at rest at link positions ``q1``: the springs hold the links against gravity.
+
+        Parameters
+        ----------
+        q1 : array_like, shape (n,)
+            Link positions to hold [rad].
 
         Returns
         -------
@@ -215,14 +248,34 @@ class ElasticRobot:
         return state, u
 
     def rnea(self, q1, v, a) -> np.ndarray:
-        """Rigid inverse dynamics B1 a + C1 v + h, shape (n,) [N·m]."""
+        """Rigid inverse dynamics B1 a + C1 v + h, shape (n,) [N·m].
+
+        Parameters
+        ----------
+        q1 : array_like, shape (n,)
+            Link positions [rad].
+        v : array_like, shape (n,)
+            Link velocities q1' [rad/s].
+        a : array_like, shape (n,)
+            Link accelerations q1'' [rad/s²].
+        """
         q1 = as_vector(q1, self.nv, "q1")
         v = as_vector(v, self.nv, "v")
         a = as_vector(a, self.nv, "a")
         return pin.rnea(self.model, self._data, q1, v, a).copy()
 
     def fd(self, q1, v, tau) -> np.ndarray:
-        """Rigid forward dynamics FD = B1⁻¹ (tau - C1 v - h) by ABA, shape (n,) [rad/s²]."""
+        """Rigid forward dynamics FD = B1⁻¹ (tau - C1 v - h) by ABA, shape (n,) [rad/s²].
+
+        Parameters
+        ----------
+        q1 : array_like, shape (n,)
+            Link positions [rad].
+        v : array_like, shape (n,)
+            Link velocities q1' [rad/s].
+        tau : array_like, shape (n,)
+            Joint torques on the links [N·m].
+        """
         q1 = as_vector(q1, self.nv, "q1")
         v = as_vector(v, self.nv, "v")
         tau = as_vector(tau, self.nv, "tau")
@@ -239,12 +292,12 @@ class ElasticRobot:
         u : array_like, shape (n,)
             Motor torques on the link side [N·m].
         out : numpy.ndarray, shape (4 n,), optional
-            Where to write the result.
+            Where to write the result [rad/s, rad/s², rad/s, rad/s²].
 
         Returns
         -------
         numpy.ndarray, shape (4 n,)
-            (q1', q1'', q2', q2'').
+            (q1', q1'', q2', q2'') [rad/s, rad/s², rad/s, rad/s²].
         """
         state = as_vector(state, 4 * self.nv, "state")
         u = as_vector(u, self.nv, "u")
@@ -255,7 +308,17 @@ class ElasticRobot:
         return self.plant_derivative_unchecked(state, u, out)
 
     def plant_derivative_unchecked(self, state, u, out: np.ndarray) -> np.ndarray:
-        """:meth:`plant_derivative` without input checks, for ODE right-hand sides."""
+        """:meth:`plant_derivative` without input checks, for ODE right-hand sides.
+
+        Parameters
+        ----------
+        state : numpy.ndarray, shape (4 n,)
+            (q1, q1', q2, q2') stacked [rad, rad/s, rad, rad/s].
+        u : numpy.ndarray, shape (n,)
+            Motor torques on the link side [N·m].
+        out : numpy.ndarray, shape (4 n,)
+            Where to write (q1', q1'', q2', q2'') [rad/s, rad/s², rad/s, rad/s²].
+        """
         n = self.nv
         q1 = state[:n]
         q2 = state[2 * n : 3 * n]
@@ -274,6 +337,13 @@ class ElasticRobot:
         """Jacobian of :meth:`plant_derivative` with respect to (state, u), shape (4 n, 5 n).
 
         Uses Pinocchio's analytical ABA derivatives; for implicit integrators.
+
+        Parameters
+        ----------
+        state : array_like, shape (4 n,)
+            (q1, q1', q2, q2') stacked [rad, rad/s, rad, rad/s].
+        u : array_like, shape (n,)
+            Motor torques on the link side [N·m].
         """
         n = self.nv
         q1 = state[:n]
@@ -356,7 +426,7 @@ class ElasticRobot:
             or [kg]; ``fingerprint`` (:meth:`fingerprint`) and ``rigid_fingerprint``
             (:meth:`rigid_fingerprint`).
 
-        :func:`flexobs.models.robot_from_description` rebuilds the robot from it, and
+        :func:`flexobs.model.registry.robot_from_description` rebuilds the robot from it, and
         :meth:`differences` compares a robot with it.
         """
         return {
@@ -376,7 +446,7 @@ class ElasticRobot:
         Parameters
         ----------
         description : dict
-            A robot description, for instance :attr:`SimulationResult.robot`. Descriptions
+            A robot description, for instance :attr:`flexobs.SimulationResult.robot`. Descriptions
             from older files may hold only ``name``, ``fingerprint`` and ``joint_names``; what
             is missing is not compared, and the fingerprint decides.
         label : str
