@@ -101,8 +101,10 @@ def add_estimate_parser(subparsers) -> argparse.ArgumentParser:
     )
     observer.add_argument(
         "--method",
-        choices=("ab2", "rk4"),
-        help="discretisation: ab2 (default; one evaluation of (10) per sample) or rk4 (four)",
+        choices=("ab2", "rk4", "exponential"),
+        help="discretisation: ab2 (default, except with --gains auto; one evaluation of (10) per "
+        "sample), rk4 (four) or exponential (an exponential Rosenbrock step, stable at any "
+        "period; the default with --gains auto, whose gains are designed for the method)",
     )
     observer.add_argument(
         "--torque-hold",
@@ -293,7 +295,8 @@ def run_estimate(args: argparse.Namespace) -> int:
         if args.gains is None:
             gains = f", gains {default_gains_name(robot)}"
         elif args.gains == "auto":
-            gains = f", gains designed for {args.sensors} (k1 {estimator.observer.gains.k1:g})"
+            gains = (f", gains designed for {args.sensors} (k1 {estimator.observer.gains.k1:g}, "
+                     f"{estimator.method} step)")  # fmt: skip
         else:
             gains = f", gains {args.gains}"
     print(

@@ -49,7 +49,8 @@ case 1; :func:`~flexobs.estimators.catalogue.default_gains`), never tuned here, 
 case's reference qd(t). ``observer-designed``: the same observer with gains designed for the
 setting's sensors by :func:`~flexobs.estimators.design.design_gains` (from the model and the
 sensor description only, no run; not run on exact readings, where there is nothing to design
-against). ``finite-difference``, ``high-gain``, ``ekf``: the baselines of
+against), for the exponential step (:data:`~flexobs.estimators.catalogue.AUTO_METHOD`) and run
+with it. ``finite-difference``, ``high-gain``, ``ekf``: the baselines of
 :mod:`flexobs.estimators.baselines` and :mod:`flexobs.estimators.ekf`. Every estimator starts
 from the first measurement (positions measured, velocities zero); the errors are measured after
 the first ``skip`` = 0.5 s.

@@ -313,15 +313,16 @@ def _evaluate_designed(case, sensors, evaluation, skip, passes, folder, out,
     The design sees only the model and the sensor description (no run), so it needs no
     separate tuning run.
     """
+    from ..estimators.catalogue import AUTO_METHOD
     from ..estimators.design import design_gains
 
     robot = case.robot
-    design = design_gains(robot, sensors)
+    design = design_gains(robot, sensors, method=AUTO_METHOD)
     gains = design.gains
-    estimator = make_estimator("observer", robot, gains=gains, reference=case.reference)
+    estimator = make_estimator("observer", robot, gains=design, reference=case.reference)
     parameter = (f"designed for the sensors: k1 {gains.k1:.3g}, k2 {gains.k2:.3g}, "
-                 f"rate {design.rate:.3g} 1/s")  # fmt: skip
-    options = {"gains": gains.describe()}
+                 f"rate {design.rate:.3g} 1/s, {design.method} step")  # fmt: skip
+    options = {"gains": gains.describe(), "method": design.method}
     return _score(label, case, estimator, evaluation, skip, passes, folder, out, parameter,
                   options, None)  # fmt: skip
 

@@ -14,9 +14,11 @@ Observer gains: a preset name or :class:`~flexobs.ObserverGains`. The presets ar
 (the paper's choice (25): k1 = 100, k2 = 10, P1 = P3 = P4 = H11 = H32 = I, H31 = 0),
 ``example1`` (Example 1 with P1 = H21 = 1) and ``example2-case1`` ... ``example2-case3``
 (Example 2, ``example2`` = case 1), and ``auto``: gains designed for the sensors
-(:func:`~.design.design_gains`, which needs ``sensors=``). The default for each robot is
-:func:`default_gains`: the bundled elastic pendulum takes ``example1``, the bundled PUMA 560
-``example2-case1``, every other robot ``paper``.
+(:func:`~.design.design_gains`, which needs ``sensors=``), designed for the exponential step
+(:data:`AUTO_METHOD`) unless ``method="ab2"`` is asked for; the observer then runs the step the
+gains were designed for (also when ``gains=`` is a :class:`~.design.GainDesign`). The default
+for each robot is :func:`default_gains`: the bundled elastic pendulum takes ``example1``, the
+bundled PUMA 560 ``example2-case1``, every other robot ``paper``.
 
 With ``sensors=``, the EKF's measurement noise defaults to the sensors' equivalent noise
 (quantization step / √12 and noise, in squares; at least 1e-7 rad).
@@ -31,6 +33,7 @@ from ..model.robot import ElasticRobot
 from .gains import EXAMPLE2_CASES, ObserverGains
 
 __all__ = [
+    "AUTO_METHOD",
     "ESTIMATORS",
     "GAIN_PRESETS",
     "default_gains",
@@ -49,6 +52,10 @@ GAIN_PRESETS = (
 )  # fmt: skip
 #: Smallest EKF measurement noise taken from sensors [rad]: exact readings still get some.
 EKF_NOISE_FLOOR = 1e-7
+
+#: The step gains "auto" are designed for (and run with) unless another is asked for: the
+#: exponential step lets the design put error poles beyond 1 / h (design.py).
+AUTO_METHOD = "exponential"
 
 #: Default preset of the bundled robots; any other robot takes "paper".
 _ROBOT_DEFAULTS = {"elastic_pendulum": "example1", "puma560": "example2-case1"}
@@ -96,8 +103,9 @@ def make_estimator(
     robot : ElasticRobot
         The model the estimator uses (its joints, and for the observer and the EKF its
         dynamics).
-    gains : ObserverGains or str, optional
-        For the observer: gains or a preset name; default :func:`default_gains`.
+    gains : ObserverGains, GainDesign or str, optional
+        For the observer: gains, a design (its gains, run with the step it was designed for)
+        or a preset name; default :func:`default_gains`.
     reference : Reference or callable, optional
         For the observer: qd(t) (the estimates are absolute either way; qd only changes the
         coordinates (10) is integrated in). Default qd = 0.
@@ -120,6 +128,7 @@ def make_estimator(
     if name != "observer" and (gains is not None or reference is not None):
         raise ArgumentError(f"gains and reference belong to the observer, not to {name!r}")
     if name == "observer":
+        from .design import DESIGN_METHODS, GainDesign, design_gains
         from .discrete import StreamingObserver
 
         if gains is None:
@@ -130,11 +139,22 @@ def make_estimator(
                     "gains 'auto' designs the gains for the sensors: give sensors= (a Sensors, "
                     "or --sensors FILE.toml on the command line)"
                 )
-            from .design import design_gains
-
-            gains = design_gains(robot, sensors).gains
+            method = options.get("method") or AUTO_METHOD
+            if method not in DESIGN_METHODS:
+                raise ArgumentError(
+                    f"gains 'auto' are designed for a method of {DESIGN_METHODS}, got {method!r}"
+                )
+            gains = design_gains(robot, sensors, method=method)
         elif isinstance(gains, str):
             gains = gains_preset(gains)
+        if isinstance(gains, GainDesign):
+            asked = options.get("method")
+            if asked is not None and asked != gains.method:
+                raise ArgumentError(
+                    f"the gains were designed for method {gains.method!r}, got method {asked!r}"
+                )
+            options = {**options, "method": gains.method}
+            gains = gains.gains
         return StreamingObserver(robot, gains, reference, **options)
     if name == "finite-difference":
         from .baselines import FiniteDifference

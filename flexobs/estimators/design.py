@@ -60,7 +60,10 @@ from .gains import ObserverGains
 from .noise import NoisePrediction, predict_error
 from .observer import Observer
 
-__all__ = ["GainDesign", "design_gains"]
+__all__ = ["GainDesign", "design_gains", "DESIGN_METHODS"]
+
+#: Steps of :class:`~.discrete.StreamingObserver` that gains can be designed for.
+DESIGN_METHODS = ("ab2", "exponential")
 
 #: The covariance sum runs to 2^d samples with 2^d h rate >= this (d doublings): the modes'
 #: remainder is then below e^(-2 x this) of the sum.
@@ -97,6 +100,9 @@ class GainDesign:
     joint_names : tuple of str
     seconds : float
         Wall time of the design [s].
+    method : str
+        The step of :class:`~.discrete.StreamingObserver` the gains are designed for (and
+        ``paper`` and ``designed`` predicted for): an estimator built from the design uses it.
     """
 
     gains: ObserverGains
@@ -108,6 +114,7 @@ class GainDesign:
     required_rate: float
     joint_names: tuple
     seconds: float
+    method: str = "ab2"
 
     def report(self) -> str:
         """A short text table: per joint the predicted RMS before and after, rate and period."""
@@ -134,7 +141,9 @@ class GainDesign:
             f"k1 = {g.k1:.4g} 1/s, k2 = {g.k2:.4g} 1/s",
             f"slowest rate {self.rate:.3g} 1/s (asked {self.required_rate:g}; paper gains "
             f"{paper_rate})",
-            f"stable for sample periods up to {self.max_sample_period:.4g} s (AB2 step)",
+            f"stable for sample periods up to {self.max_sample_period:.4g} s (AB2 step)"
+            if self.method == "ab2"
+            else "exponential step: stable at any sample period (the linear part is exact)",
             "approximate: quantization taken as white noise (pessimistic on slow motions); error "
             "dynamics linearised at rest; the search decouples the joints through diag(B1^-1)",
         ]
@@ -177,7 +186,8 @@ def _joints(robot: ElasticRobot, sensors: Sensors, configurations: np.ndarray,
         # deviation. Joints whose locked-motor frequency sqrt(K_i (B1⁻¹)_ii) is within reach of
         # the sampled observer get P1_i ≈ K_i (_search_joint) and add nothing; the others (the
         # wrist) keep P1_i ≪ K_i and add (B1⁻¹)_ji K_i d_i.
-        unmatched = np.sqrt(np.diag(robot.K) * np.diag(minv)) > _MATCHED_FREQUENCY / h_design
+        # (h_design = 0: the exponential step, which follows any frequency: every joint matched.)
+        unmatched = np.sqrt(np.diag(robot.K) * np.diag(minv)) * h_design > _MATCHED_FREQUENCY
         spring = minv * (np.diag(robot.K) * link_noise * unmatched)[None, :]
         np.fill_diagonal(spring, 0.0)
         cross[index] = np.sqrt(np.sum(spring**2, axis=1))
@@ -259,9 +269,69 @@ def _ab2_moduli(eigenvalues: np.ndarray, h: float) -> np.ndarray:
     return np.maximum(np.abs(0.5 * (b + root)), np.abs(0.5 * (b - root)))
 
 
-def _evaluate(gains, k1, k2, joint: _Joint, h: float, rate: float, margin: float):
+#: Taylor terms of the φ-functions once the matrix is scaled to norm <= 1/2 (remainder of
+#: the order of 0.5^13 / 14! < 1e-14).
+_TAYLOR_TERMS = 12
+
+
+def _batched_phi(X: np.ndarray):
+    """e^X, φ1(X), φ2(X) for a batch of small matrices X (N, m, m), by scaling and squaring.
+
+    Each X is scaled by 2^-s to a 1-norm of at most 1/2, the three series are summed there
+    (Horner, :data:`_TAYLOR_TERMS` terms), and undone by the doubling identities
+    e^{2X} = (e^X)², φ1(2X) = φ1(X) (e^X + I) / 2, φ2(2X) = (φ1(X)² + 2 φ2(X)) / 4, with s per
+    matrix. (scipy.linalg.expm loops over a batch in Python; this is vectorised.)
+    """
+    N, m, _ = X.shape
+    norm = np.abs(X).sum(axis=1).max(axis=1)
+    with np.errstate(divide="ignore"):
+        squarings = np.where(norm > 0.5, np.ceil(np.log2(np.maximum(norm, 1e-300) / 0.5)), 0)
+    squarings = squarings.astype(int)
+    Y = X * np.exp2(-squarings)[:, None, None]
+    eye = np.broadcast_to(np.eye(m), (N, m, m))
+    # φ2(Y) = Σ_k Y^k / (k + 2)!, Horner from the highest term; then φ1 = I + Y φ2, e = I + Y φ1
+    phi2 = eye / math.factorial(_TAYLOR_TERMS + 2)
+    for k in range(_TAYLOR_TERMS - 1, -1, -1):
+        phi2 = eye / math.factorial(k + 2) + Y @ phi2
+    phi1 = eye + Y @ phi2
+    exp = eye + Y @ phi1
+    for step in range(int(squarings.max(initial=0))):
+        active = (squarings > step)[:, None, None]
+        new_phi2 = 0.25 * (phi1 @ phi1 + 2.0 * phi2)
+        new_phi1 = 0.5 * (phi1 @ exp + phi1)
+        new_exp = exp @ exp
+        phi2 = np.where(active, new_phi2, phi2)
+        phi1 = np.where(active, new_phi1, phi1)
+        exp = np.where(active, new_exp, exp)
+    return exp, phi1, phi2
+
+
+def _exponential_maps(A: np.ndarray, B: np.ndarray, h: float, k1: float, k2: float):
+    """Batched Φ (N, 4, 4), Γ (N, 4, 4) and D (N, 2, 4) of the exponential step (noise.py).
+
+    ξ_{k+1} = Φ ξ_k + Γ0 w_k + Γ1 w_{k+1} + Γ_u m_k with Φ = e^{hA}, Γ1 = h φ2 B_w,
+    Γ0 = h (φ1 - φ2) B_w, Γ_u = h φ1 B_u (the readings and the other joints' spring noise w
+    linear between samples, the torque held); in s_k = ξ_k - Γ1 w_k the inputs are
+    Γ = (Φ Γ1 + Γ0, Γ_u) and the velocity errors C s_k + D w_k with D = C Γ1 + E_w.
+    """
+    N = A.shape[0]
+    Phi, phi1, phi2 = _batched_phi(h * A)
+    Gamma1 = h * phi2 @ B[:, :, :3]
+    Gamma = np.concatenate([Phi @ Gamma1 + (h * phi1 - h * phi2) @ B[:, :, :3],
+                            h * phi1 @ B[:, :, 3:]], axis=2)  # fmt: skip
+    # x̂2 = ξ2 + k1 (y1 - ξ1), x̂4 = ξ4 + k2 (y2 - ξ3)  (9): rows of C and E_w
+    C = np.array([[-k1, 1.0, 0.0, 0.0], [0.0, 0.0, -k2, 1.0]])
+    E_w = np.array([[k1, 0.0, 0.0, 0.0], [0.0, k2, 0.0, 0.0]])
+    D = np.einsum("ai,nij->naj", C, np.concatenate([Gamma1, np.zeros((N, 4, 1))], axis=2)) + E_w
+    return Phi, Gamma, D
+
+
+def _evaluate(gains, k1, k2, joint: _Joint, h: float, rate: float, margin: float,
+              method: str = "ab2"):  # fmt: skip
     """Per candidate: link and motor variances (N, 2), summed over the configurations, and the
     slowest discrete rate (N,); variances are inf where a constraint fails."""
+    if method == "exponential":
+        return _evaluate_exponential(gains, k1, k2, joint, h, rate)
     N = gains.shape[0]
     valid = np.all(np.isfinite(gains), axis=1)
     safe = np.where(valid[:, None], gains, 1.0)
@@ -302,18 +372,52 @@ def _evaluate(gains, k1, k2, joint: _Joint, h: float, rate: float, margin: float
     return variances, slowest
 
 
-def _paper_variances(gains: ObserverGains, joint: _Joint, j: int, n: int, h: float):
+def _evaluate_exponential(gains, k1, k2, joint: _Joint, h: float, rate: float):
+    """:func:`_evaluate` for the exponential step: stable whenever A is; rate min(-Re λ)."""
+    N = gains.shape[0]
+    valid = np.all(np.isfinite(gains), axis=1)
+    safe = np.where(valid[:, None], gains, 1.0)
+    variances = np.zeros((N, 2))
+    slowest = np.full(N, np.inf)
+    for c in range(joint.inv_b.size):
+        A, B = _joint_matrices(safe, k1, k2, joint, c)
+        lam = np.linalg.eigvals(A)
+        # |e^{hλ}| = e^{h Re λ}: the discrete rate is the continuous one.
+        slowest = np.minimum(slowest, -np.max(lam.real, axis=1))
+        valid &= np.max(lam.real, axis=1) < 0.0
+        A = np.where(valid[:, None, None], A, 0.0)  # no exponential of an unstable candidate
+        Phi, Gamma, D = _exponential_maps(A, B, h, k1, k2)
+        W = np.array([joint.noise[0], joint.noise[1], joint.cross[c], joint.noise[2]]) ** 2
+        sigma = np.einsum("nik,k,njk->nij", Gamma, W, Gamma)
+        power = np.where(valid[:, None, None], Phi, 0.0)
+        span = _SUM_SPAN / (h * max(rate, _SLOWEST_SUMMED))
+        for _ in range(max(8, math.ceil(math.log2(span)))):
+            sigma = sigma + power @ sigma @ power.transpose(0, 2, 1)
+            power = power @ power
+        direct = np.einsum("nak,k,nak->na", D, W, D)
+        variances[:, 0] += (sigma[:, 1, 1] - 2 * k1 * sigma[:, 0, 1] + k1**2 * sigma[:, 0, 0]
+                            + direct[:, 0])  # fmt: skip
+        variances[:, 1] += (sigma[:, 3, 3] - 2 * k2 * sigma[:, 2, 3] + k2**2 * sigma[:, 2, 2]
+                            + direct[:, 1])  # fmt: skip
+    valid &= slowest >= rate
+    variances[~valid] = np.inf
+    return variances, slowest
+
+
+def _paper_variances(gains: ObserverGains, joint: _Joint, j: int, n: int, h: float,
+                     method: str = "ab2"):  # fmt: skip
     """The per-joint model's variances (2,) with the default gains (for the normalisation)."""
+
     def entry(name):
         return gains.matrix(name, n)[j, j]
 
     row = np.array([[entry(name) for name in ("H11", "P1", "H32", "P3", "H31", "P4")]])
-    variances, _ = _evaluate(row, gains.k1, gains.k2, joint, h, -math.inf, 1.0)
+    variances, _ = _evaluate(row, gains.k1, gains.k2, joint, h, -math.inf, 1.0, method)
     return variances[0]
 
 
 def _search_joint(k1, k2, joint, h, rate, margin, scale, rng, candidates, centre=None,
-                  rounds=4):  # fmt: skip
+                  rounds=4, method="ab2"):  # fmt: skip
     """Best θ (6,), its objective and the best slowest rate seen (stable candidates)."""
     if centre is None:
         # Two starts. Generic: link poles near sqrt(K (B1⁻¹)_jj) / 4, motor near sqrt(K / B3) / 4,
@@ -321,7 +425,8 @@ def _search_joint(k1, k2, joint, h, rate, margin, scale, rng, candidates, centre
         # pair at the locked-motor frequency sqrt(K (B1⁻¹)_jj), lightly damped (decay 1.5 x
         # rate), where P1 ≈ K cancels the spring term (P1 - K) B1⁻¹ of a link-encoder error in
         # (10.2); stable only when that frequency is well below 1 / h.
-        nyquist = math.pi / h
+        # With the exponential step no stability bound caps the poles (the noise response does).
+        nyquist = math.pi / h if method == "ab2" else math.inf
         locked = math.sqrt(joint.K * float(np.mean(joint.inv_b)))
         w_link = min(locked, 0.3 * nyquist)
         w_motor = math.log(max(min(math.sqrt(joint.K / joint.B3), 0.3 * nyquist) / 4, k2))
@@ -339,9 +444,9 @@ def _search_joint(k1, k2, joint, h, rate, margin, scale, rng, candidates, centre
         centres = starts if round_ == 0 else [best_theta]
         theta = np.vstack([c + spread * rng.uniform(-1.0, 1.0, size=(candidates, 6))
                            for c in centres])  # fmt: skip
-        theta[:: candidates] = centres
+        theta[::candidates] = centres
         gains = _gains_from_poles(theta, k1, k2, joint)
-        variances, slowest = _evaluate(gains, k1, k2, joint, h, rate, margin)
+        variances, slowest = _evaluate(gains, k1, k2, joint, h, rate, margin, method)
         value = variances[:, 0] / scale[0] + variances[:, 1] / scale[1]
         finite_rate = slowest[np.isfinite(slowest) & np.all(np.isfinite(gains), axis=1)]
         if finite_rate.size:
@@ -353,7 +458,7 @@ def _search_joint(k1, k2, joint, h, rate, margin, scale, rng, candidates, centre
     return best_theta, best_value, best_rate
 
 
-def _search(joints, h, rate, margin, scales, rng, budget):
+def _search(joints, h, rate, margin, scales, rng, budget, method="ab2"):
     """Outer grid over (k1, k2), inner per-joint searches; returns k1, k2, θ per joint.
 
     A coarse pass ranks a 4 x 4 log grid of (k1, k2) with half the budget, the neighbours of
@@ -370,7 +475,7 @@ def _search(joints, h, rate, margin, scales, rng, budget):
         for j, joint in enumerate(joints):
             centre = None if centres is None else centres[j]
             theta, v, r = _search_joint(k1, k2, joint, h, rate, margin, scales[j], rng,
-                                        candidates, centre, rounds)  # fmt: skip
+                                        candidates, centre, rounds, method)  # fmt: skip
             best_rates[j] = max(best_rates[j], r)
             thetas.append(theta)
             values.append(v)
@@ -426,6 +531,7 @@ def design_gains(
     budget: int = 256,
     period_margin: float = 1.25,
     progress: bool = False,
+    method: str = "ab2",
 ) -> GainDesign:
     """Design observer gains that keep the sensors' predicted velocity error small.
 
@@ -450,6 +556,12 @@ def design_gains(
         The per-joint search asks stability at ``period_margin`` × h (>= 1).
     progress : bool
         Print one line per stage.
+    method : {"ab2", "exponential"}
+        The step of :class:`~.discrete.StreamingObserver` the gains are designed for. With
+        ``"exponential"`` the sampled error dynamics are stable whenever the continuous ones
+        are, so there is no period constraint and ``period_margin`` is unused: the poles may
+        lie far beyond 1 / h (P1 up to K and beyond), limited only by the sampled noise
+        response, in which modes that fast follow each new (noisy) sample.
 
     Returns
     -------
@@ -481,27 +593,30 @@ def design_gains(
         raise ArgumentError(f"budget must be a whole number of at least 8, got {budget!r}")
     if isinstance(seed, bool) or not isinstance(seed, Integral):
         raise ArgumentError(f"seed must be a whole number, got {seed!r}")
+    if method not in DESIGN_METHODS:
+        raise ArgumentError(f"method must be one of {DESIGN_METHODS}, got {method!r}")
     n = robot.nv
     if configurations is None:
         configurations = sampled_configurations(robot, 16, seed)
     configurations = np.asarray(configurations, dtype=float).reshape(-1, n)
 
     paper_gains = default_gains(robot)
-    joints = _joints(robot, sensors, configurations, h)
+    joints = _joints(robot, sensors, configurations, h if method == "ab2" else 0.0)
     scales = []
     for j, joint in enumerate(joints):
-        variances = _paper_variances(paper_gains, joint, j, n, h)
+        variances = _paper_variances(paper_gains, joint, j, n, h, method)
         scale = np.where(np.isfinite(variances) & (variances > 0), variances, 1.0)
         scales.append(scale)
     try:
         paper = predict_error(robot, paper_gains, sensors, sample_period=h,
-                              configurations=configurations)  # fmt: skip
+                              configurations=configurations, method=method)  # fmt: skip
     except ArgumentError:  # the default gains are unstable at this period
         paper = None
 
     rng = np.random.default_rng(seed)
     for attempt in range(4):
-        best, value, best_rates = _search(joints, h, rate, margin, scales, rng, int(budget))
+        best, value, best_rates = _search(joints, h, rate, margin, scales, rng, int(budget),
+                                          method)  # fmt: skip
         if best is None:
             raise GainError(
                 f"no gains found with a slowest rate of at least {rate:g} 1/s and a stable "
@@ -512,9 +627,9 @@ def design_gains(
         gains = _assemble(k1, k2, thetas, joints)
         try:
             designed = predict_error(robot, gains, sensors, sample_period=h,
-                                     configurations=configurations)  # fmt: skip
+                                     configurations=configurations, method=method)  # fmt: skip
             observer = Observer(robot, gains, ConstantReference(np.zeros(n)))
-            period = max_sample_period(observer, configurations=configurations)
+            period = max_sample_period(observer, method=method, configurations=configurations)
         except (ArgumentError, GainError):
             designed, period = None, 0.0
         if progress:
@@ -531,6 +646,7 @@ def design_gains(
                 required_rate=rate,
                 joint_names=tuple(robot.joint_names),
                 seconds=time.perf_counter() - start,
+                method=method,
             )
         margin *= 1.5  # the coupled robot missed: ask more of each joint
         rate_found = designed.slowest_rate if designed is not None else float("nan")
@@ -542,8 +658,9 @@ def design_gains(
 
 def _assemble(k1, k2, thetas, joints) -> ObserverGains:
     pairs = zip(thetas, joints, strict=True)
-    rows = np.vstack([_gains_from_poles(theta[None, :], k1, k2, joint)[0] for theta, joint in
-                      pairs])
+    rows = np.vstack(
+        [_gains_from_poles(theta[None, :], k1, k2, joint)[0] for theta, joint in pairs]
+    )
     H11, P1, H32, P3, H31, P4 = rows.T
     return ObserverGains(
         k1=float(k1),

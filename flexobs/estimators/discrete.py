@@ -28,6 +28,31 @@ link- and motor-velocity estimates falls about 4 times when h halves). ``method=
 (classical Runge-Kutta, four evaluations per sample, measurements interpolated linearly
 between samples) is fourth order and stable to larger periods, at four times the cost.
 
+``method="exponential"``: an exponential Rosenbrock-Euler step, stable for error modes of any
+speed. Over [t_k, t_{k+1}] (10) is replaced by its linearisation in ξ at ξ_k,
+
+    ξ' ≈ g_k + J_k (ξ - ξ_k) + (s / h) Δg_k,    s = t - t_k in [0, h],
+
+with g_k the right-hand side of (10) at (t_k, ξ_k, y_k, u_k), J_k = ∂g/∂ξ there
+(:meth:`~.observer.Observer.derivative_jacobian`) and Δg_k = g(t_{k+1}, ξ_k, y_{k+1}, u_{k+1})
+- g_k the change of the right-hand side from the new samples: the measurements follow the same
+first-order hold between y_k and y_{k+1} that the AB2 step assumes (so, again, no feedthrough
+bias: exact on a ramp), and the torque is held (u_{k+1} -> u_k in Δg) or linear
+(``torque_hold="first-order"``). That linear ODE is solved exactly,
+
+    ξ_{k+1} = ξ_k + h φ1(h J_k) g_k + h φ2(h J_k) Δg_k,
+
+and both φ-function products come from one matrix exponential of the (4 n + 2)-square matrix
+[[h J_k, h Δg_k, h g_k], [0, 0, 1], [0, 0, 0]] (its last column, first 4 n rows). Cost per
+sample: one Jacobian of (10) (Pinocchio's ABA derivatives), two evaluations of (10) and one
+``scipy.linalg.expm``. For a linear observer (constant B1, no Coriolis: the gantry of the tests)
+the step is exact for measurements linear between samples; in general it is second order.
+Its stability does not depend on h: the linear part is integrated exactly, so
+:func:`max_sample_period` returns inf for it. What limits the period is only the linearisation:
+(10) depends on ξ nonlinearly only through the Coriolis terms of the ABA in (10.2) (quadratic in
+the estimated link velocity), and through y1 (the measured configuration) which moves between
+samples; both change J by O(h ‖C1‖ / B1) over a step, the error of a second-order method.
+
 Largest stable period: the error dynamics, linearised, are those of the ξ-Jacobian J of (10)
 at the measured configuration (the Jacobian does not depend on the measurements' values
 otherwise, and at rest not on velocities). A linear multistep or Runge-Kutta step is stable
@@ -42,6 +67,7 @@ import math
 import warnings
 
 import numpy as np
+from scipy.linalg import expm
 
 from ..errors import ArgumentError, ArgumentTypeError, GainError
 from ..model.reference import ConstantReference
@@ -59,8 +85,9 @@ __all__ = [
     "sampled_configurations",
 ]
 
-#: Discretisations of (10): Adams-Bashforth 2 (one evaluation per sample) and RK4 (four).
-DISCRETISATIONS = ("ab2", "rk4")
+#: Discretisations of (10): Adams-Bashforth 2 (one evaluation per sample), RK4 (four), and the
+#: exponential Rosenbrock-Euler step (one Jacobian, two evaluations, one matrix exponential).
+DISCRETISATIONS = ("ab2", "rk4", "exponential")
 #: How the torque varies between samples: held (zero-order) or linear (first-order).
 TORQUE_HOLDS = ("zero-order", "first-order")
 
@@ -81,7 +108,7 @@ class StreamingObserver(StreamingEstimator):
     reference : Reference or callable, optional
         The link reference qd(t); by default qd = 0, so the observer works in absolute
         coordinates. The estimates returned are absolute in either case.
-    method : {"ab2", "rk4"}
+    method : {"ab2", "rk4", "exponential"}
         Discretisation (module docstring).
     torque_hold : {"zero-order", "first-order"}
         The torque between samples: u_k held until t_{k+1} (a digital controller; the default)
@@ -169,6 +196,10 @@ class StreamingObserver(StreamingEstimator):
         self._scratch = np.zeros(4 * n)
         self._stages = np.zeros((4, 4 * n))
         self._y1_mid, self._y2_mid, self._u_stage = np.zeros(n), np.zeros(n), np.zeros(n)
+        # The exponential step: (4n + 2)-square augmented matrix, g_k and g at the new samples.
+        self._augmented = np.zeros((4 * n + 2, 4 * n + 2))
+        self._augmented[4 * n, 4 * n + 1] = 1.0
+        self._g_end = np.zeros(4 * n)
         self._period: float | None = None
         self._period_new = 0.0
         self._flat_out = self._out.reshape(-1)
@@ -196,11 +227,13 @@ class StreamingObserver(StreamingEstimator):
             )
         if self.method == "ab2":
             self._advance_ab2(t, period, y1, y2, u)
-        else:
+        elif self.method == "rk4":
             self._advance_rk4(t, period, y1, y2, u)
+        else:
+            self._advance_exponential(t, period, y1, y2, u)
         self._period_new = period
         self._u_new[:] = u
-        if self.method == "rk4":  # interpolates from the last samples; AB2 needs only g
+        if self.method != "ab2":  # interpolate from the last samples; AB2 needs only g
             self._y1_new[:] = y1
             self._y2_new[:] = y2
         self._write_estimate(t, self._xi_new, y1, y2, out)
@@ -211,7 +244,7 @@ class StreamingObserver(StreamingEstimator):
             history = self._history
             history[1] = history[0]  # g_{k-1} <- g_k
             history[0] = self._g_new  # g_k <- g_{k+1}
-        else:
+        else:  # RK4 and the exponential step read the last samples
             self._y1, self._y1_new = self._y1_new, self._y1
             self._y2, self._y2_new = self._y2_new, self._y2
         self._u, self._u_new = self._u_new, self._u
@@ -276,6 +309,26 @@ class StreamingObserver(StreamingEstimator):
         xi_new *= h / 6.0
         xi_new += self._xi
 
+    def _advance_exponential(self, t, h, y1, y2, u) -> None:
+        # Exponential Rosenbrock-Euler (module docstring): ξ_{k+1} = ξ_k + h φ1(h J) g_k
+        # + h φ2(h J) Δg_k, from one matrix exponential of the augmented matrix.
+        observer = self.observer
+        n4 = 4 * self.n
+        t0 = self.t
+        u_end = u if self.torque_hold == "first-order" else self._u
+        g = self._scratch
+        observer.derivative_unchecked(t0, self._xi, self._y1, self._y2, self._u, g)
+        g_end = self._g_end
+        observer.derivative_unchecked(t, self._xi, y1, y2, u_end, g_end)
+        g_end -= g  # Δg_k: the right-hand side's change over the period, linear in s
+        jacobian = observer.derivative_jacobian(t0, self._xi, self._y1, self._y2, self._u)
+        augmented = self._augmented
+        np.multiply(jacobian[:, :n4], h, out=augmented[:n4, :n4])
+        np.multiply(g_end, h, out=augmented[:n4, n4])
+        np.multiply(g, h, out=augmented[:n4, n4 + 1])
+        xi_new = self._xi_new
+        np.add(self._xi, expm(augmented)[:n4, n4 + 1], out=xi_new)
+
     def _write_estimate(self, t, xi, y1, y2, out) -> None:
         """The absolute estimate (q̂1, q̂1', q̂2, q̂2') of (9) into ``out`` (4, n)."""
         self.observer.estimate_unchecked(t, xi, y1, y2, self._flat_out)
@@ -298,6 +351,8 @@ class StreamingObserver(StreamingEstimator):
 # ---------------------------------------------------------------------- stability bound
 def _amplification(method: str, z: np.ndarray) -> np.ndarray:
     """Largest root modulus of the method's characteristic equation for h λ = z (any shape)."""
+    if method == "exponential":  # the linear part is integrated exactly: |e^z|
+        return np.abs(np.exp(z))
     if method == "rk4":
         return np.abs(1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0))))
     # AB2: ζ² - (1 + 3z/2) ζ + z/2 = 0
@@ -309,7 +364,7 @@ def _amplification(method: str, z: np.ndarray) -> np.ndarray:
 def _stable_period(method: str, eigenvalues: np.ndarray) -> float:
     """Largest h with amplification <= 1 for every h λ on [0, h], λ in ``eigenvalues``."""
     scale = float(np.max(np.abs(eigenvalues)))
-    if scale == 0.0:
+    if scale == 0.0 or method == "exponential":  # |e^(h λ)| < 1 for every h when Re λ < 0
         return math.inf
     grid = np.geomspace(1e-6, 10.0, 800) / scale  # h |λ|max from 1e-6 to 10
     rho = _amplification(method, np.multiply.outer(grid, eigenvalues)).max(axis=1)
@@ -357,7 +412,7 @@ def max_sample_period(
     Parameters
     ----------
     observer : Observer or StreamingObserver
-    method : {"ab2", "rk4"}
+    method : {"ab2", "rk4", "exponential"}
         The discretisation (:class:`StreamingObserver`).
     configurations : array_like, shape (m, n), optional
         Link configurations [rad or m] to check. By default the zero configuration and
@@ -371,7 +426,7 @@ def max_sample_period(
     Returns
     -------
     float
-        The period [s].
+        The period [s]; inf for ``method="exponential"``.
 
     Raises
     ------

@@ -23,6 +23,17 @@ Lyapunov equation P = Φ P Φᵀ + Γ W Γᵀ (summed by doubling), and the pred
 the velocity errors is C P Cᵀ + D W Dᵀ (w_k is independent of s_k). Over several
 configurations, the RMS is taken over them (the mean of the variances).
 
+With the exponential step (``method="exponential"``) the linear error system is integrated
+exactly between samples, for readings linear between them (the step's first-order hold):
+
+    ξ_{k+1} = Φ ξ_k + Γ0 y_k + Γ1 y_{k+1} + Γ_u u_k,   Φ = e^{hJ},
+    Γ1 = h φ2(hJ) B_y,   Γ0 = h (φ1(hJ) - φ2(hJ)) B_y,   Γ_u = h φ1(hJ) B_u,
+
+with φ1, φ2 from one matrix exponential of [[hJ, I, 0], [0, 0, I], [0, 0, 0]]. The new reading
+y_{k+1} enters at once (the fast modes "chase" it); in the state s_k = ξ_k - Γ1 y_k this is the
+standard recursion s_{k+1} = Φ s_k + (Φ Γ1 + Γ0) y_k + Γ_u u_k, with velocity errors
+C s_k + (C Γ1 + E_y) y_k: the same Lyapunov sum applies. Its stability is that of J.
+
 What is approximate: quantization is white only while the motion crosses many counts per
 sample; on a slow motion the quantization error is correlated from sample to sample (and zero
 at rest), so the prediction errs on the high side there. The linearisation at rest leaves out
@@ -40,16 +51,23 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import expm
 
 from ..errors import ArgumentError, ArgumentTypeError
 from ..model.reference import ConstantReference
 from ..model.robot import ElasticRobot
 from ..sensors import Sensors
-from .discrete import StreamingObserver, sampled_configurations
+from .discrete import DISCRETISATIONS, StreamingObserver, sampled_configurations
 from .gains import ObserverGains
 from .observer import Observer
 
-__all__ = ["NoisePrediction", "predict_error", "error_dynamics"]
+__all__ = [
+    "NoisePrediction",
+    "predict_error",
+    "error_dynamics",
+    "phi_functions",
+    "PREDICTED_METHODS",
+]
 
 
 @dataclass(frozen=True)
@@ -77,6 +95,8 @@ class NoisePrediction:
         h [s].
     configurations : numpy.ndarray, shape (m, n)
         Where the observer was linearised [rad or m].
+    method : str
+        The discretisation predicted for ("ab2" or "exponential").
     offset_link_rms, offset_motor_rms : numpy.ndarray, shape (n,)
         The RMS velocity errors if each encoder's quantization error were a constant, uniform
         in ± step / 2 (a joint at rest reads a fixed error): the offset gains applied to
@@ -98,10 +118,48 @@ class NoisePrediction:
     link_noise: np.ndarray
     motor_noise: np.ndarray
     torque_noise: np.ndarray
+    method: str = "ab2"
 
 
-def error_dynamics(observer: Observer, q, sample_period: float):
-    """The linear error recursion of the AB2-sampled observer at rest at ``q`` (module docstring).
+#: Discretisations whose error recursion :func:`error_dynamics` writes out.
+PREDICTED_METHODS = ("ab2", "exponential")
+
+
+def _linearisation(observer: Observer, q):
+    """J, B_y (4n, 2n), B_u (4n, n) of (10) at rest at ``q`` (the springs holding the links)."""
+    n = observer.n
+    rest, hold = observer.robot.rest_state(q)
+    q, q2 = rest[0], rest[2]
+    xi = observer.initial_state(0.0, rest, q, q2)
+    jacobian = observer.derivative_jacobian(0.0, xi, q, q2, hold)  # (4n, 7n)
+    return jacobian[:, : 4 * n], jacobian[:, 4 * n : 6 * n], jacobian[:, 6 * n : 7 * n]
+
+
+def phi_functions(matrix: np.ndarray):
+    """e^A, φ1(A) = A⁻¹ (e^A - I) and φ2(A) = A⁻² (e^A - I - A) of a square matrix A.
+
+    From one exponential of [[A, I, 0], [0, 0, I], [0, 0, 0]], whose first block row is
+    (e^A, φ1(A), φ2(A)): no inverse of A is formed.
+
+    Parameters
+    ----------
+    matrix : numpy.ndarray, shape (m, m)
+
+    Returns
+    -------
+    tuple of numpy.ndarray, each shape (m, m)
+    """
+    m = matrix.shape[0]
+    augmented = np.zeros((3 * m, 3 * m))
+    augmented[:m, :m] = matrix
+    augmented[:m, m : 2 * m] = np.eye(m)
+    augmented[m : 2 * m, 2 * m :] = np.eye(m)
+    top = expm(augmented)[:m]
+    return top[:, :m], top[:, m : 2 * m], top[:, 2 * m :]
+
+
+def error_dynamics(observer: Observer, q, sample_period: float, method: str = "ab2"):
+    """The linear error recursion of the sampled observer at rest at ``q`` (module docstring).
 
     Parameters
     ----------
@@ -111,35 +169,44 @@ def error_dynamics(observer: Observer, q, sample_period: float):
         against gravity (y1 = q, y2 = q + K⁻¹ h(q), u = h(q)).
     sample_period : float
         h [s].
+    method : {"ab2", "exponential"}
+        The step of :class:`~.discrete.StreamingObserver` whose errors are written out.
 
     Returns
     -------
-    Phi : numpy.ndarray, shape (8 n, 8 n)
-    Gamma : numpy.ndarray, shape (8 n, 3 n)
+    Phi : numpy.ndarray, shape (s, s)
+        s = 8 n for AB2 (ξ_k and g_{k-1}), 4 n for the exponential step (ξ_k - Γ1 y_k).
+    Gamma : numpy.ndarray, shape (s, 3 n)
         Inputs (link reading error, motor reading error, torque error).
-    C : numpy.ndarray, shape (2 n, 8 n)
+    C : numpy.ndarray, shape (2 n, s)
         Rows: link-velocity and motor-velocity estimates.
     D : numpy.ndarray, shape (2 n, 3 n)
     J : numpy.ndarray, shape (4 n, 4 n)
         The continuous-time ξ-Jacobian of (10).
     """
+    if method not in PREDICTED_METHODS:
+        raise ArgumentError(f"method must be one of {PREDICTED_METHODS}, got {method!r}")
     n = observer.n
     h = float(sample_period)
     # Rest at q: the springs hold the links against gravity, q2 = q + K⁻¹ h(q), u = h(q).
-    rest, hold = observer.robot.rest_state(q)
-    q, q2 = rest[0], rest[2]
-    xi = observer.initial_state(0.0, rest, q, q2)
-    jacobian = observer.derivative_jacobian(0.0, xi, q, q2, hold)  # (4n, 7n)
-    J = jacobian[:, : 4 * n]
-    B_y = jacobian[:, 4 * n : 6 * n]
-    B_u = jacobian[:, 6 * n : 7 * n]
+    J, B_y, B_u = _linearisation(observer, q)
+    estimate = observer.estimate_matrix  # (4n, 10n) on (ξ, y1, y2, u, qd, qd', qd'')
+    rows = np.r_[n : 2 * n, 3 * n : 4 * n]  # x̂2, x̂4
+    E_xi, E_y = estimate[rows, : 4 * n], estimate[rows, 4 * n : 6 * n]
+    if method == "exponential":
+        # ξ_{k+1} = Φ ξ_k + Γ0 y_k + Γ1 y_{k+1} + Γ_u u_k; s_k = ξ_k - Γ1 y_k (module docstring)
+        Phi, phi1, phi2 = phi_functions(h * J)
+        Gamma1 = h * phi2 @ B_y
+        Gamma0 = h * (phi1 - phi2) @ B_y
+        Gamma = np.hstack([Phi @ Gamma1 + Gamma0, h * phi1 @ B_u])
+        C = E_xi
+        D = np.hstack([E_xi @ Gamma1 + E_y, np.zeros((2 * n, n))])
+        return Phi, Gamma, C, D, J
     identity = np.eye(4 * n)
     Phi = np.block([[identity + 1.5 * h * J, -0.5 * h * identity], [J, np.zeros((4 * n, 4 * n))]])
     Gamma = np.block([[1.5 * h * B_y, h * B_u], [B_y, np.zeros((4 * n, n))]])
-    estimate = observer.estimate_matrix  # (4n, 10n) on (ξ, y1, y2, u, qd, qd', qd'')
-    rows = np.r_[n : 2 * n, 3 * n : 4 * n]  # x̂2, x̂4
-    C = np.hstack([estimate[rows, : 4 * n], np.zeros((2 * n, 4 * n))])
-    D = np.hstack([estimate[rows, 4 * n : 6 * n], np.zeros((2 * n, n))])
+    C = np.hstack([E_xi, np.zeros((2 * n, 4 * n))])
+    D = np.hstack([E_y, np.zeros((2 * n, n))])
     return Phi, Gamma, C, D, J
 
 
@@ -152,6 +219,7 @@ def predict_error(
     configurations=None,
     samples: int = 16,
     seed: int = 0,
+    method: str = "ab2",
 ) -> NoisePrediction:
     """Predict the steady-state RMS velocity errors that ``sensors`` cause (module docstring).
 
@@ -168,6 +236,8 @@ def predict_error(
         zero configuration and ``samples`` drawn over the joint range (seeded by ``seed``).
     samples, seed : int
         For the default configurations.
+    method : {"ab2", "exponential"}
+        The step of :class:`~.discrete.StreamingObserver` to predict for.
 
     Returns
     -------
@@ -189,6 +259,9 @@ def predict_error(
     if not (isinstance(h, (int, float)) and math.isfinite(h) and h > 0):
         raise ArgumentError(f"sample_period must be positive and finite [s], got {h!r}")
     h = float(h)
+    if method not in PREDICTED_METHODS:
+        detail = " (RK4 is not predicted)" if method in DISCRETISATIONS else ""
+        raise ArgumentError(f"method must be one of {PREDICTED_METHODS}{detail}, got {method!r}")
     n = robot.nv
     link_noise, motor_noise = sensors.equivalent_noise(robot.joint_names, robot.joint_types)
     arrays = sensors.for_joints(robot.joint_names, robot.joint_types)
@@ -201,9 +274,11 @@ def predict_error(
     configurations = np.asarray(configurations, dtype=float).reshape(-1, n)
     per_configuration = np.empty((len(configurations), 2, n))
     offsets = np.zeros((2, 2, n, n))
+    velocity_rows = observer.estimate_matrix[np.r_[n : 2 * n, 3 * n : 4 * n]]  # x̂2, x̂4 (9)
+    E_xi, E_y = velocity_rows[:, : 4 * n], velocity_rows[:, 4 * n : 6 * n]
     radius = 0.0
     for index, q in enumerate(configurations):
-        Phi, Gamma, C, D, J = error_dynamics(observer, q, h)
+        Phi, Gamma, C, D, J = error_dynamics(observer, q, h, method)
         rho = float(np.max(np.abs(np.linalg.eigvals(Phi))))
         radius = max(radius, rho)
         if rho >= 1.0:
@@ -215,9 +290,10 @@ def predict_error(
         covariance = C @ P @ C.T + D @ W @ D.T
         variances = np.clip(np.diag(covariance), 0.0, None)
         per_configuration[index] = np.sqrt(variances).reshape(2, n)
-        # Static gains: ξ_ss = -J⁻¹ B_y d, then x̂ = E_ξ ξ_ss + E_y d (the readings' columns).
-        B_y = Gamma[4 * n :, : 2 * n]
-        static = C[:, : 4 * n] @ np.linalg.solve(J, -B_y) + D[:, : 2 * n]
+        # Static gains: ξ_ss = -J⁻¹ B_y d, then x̂ = E_ξ ξ_ss + E_y d (the readings' columns);
+        # the same for either step (both are exact for constant readings at steady state).
+        _, B_y, _ = _linearisation(observer, q)
+        static = E_xi @ np.linalg.solve(J, -B_y) + E_y
         offsets += static.reshape(2, n, 2, n).transpose(0, 2, 1, 3)
     offsets /= len(configurations)
     rms = np.sqrt(np.mean(per_configuration**2, axis=0))
@@ -238,6 +314,7 @@ def predict_error(
         link_noise=np.asarray(link_noise, dtype=float),
         motor_noise=np.asarray(motor_noise, dtype=float),
         torque_noise=np.asarray(torque_noise, dtype=float),
+        method=method,
     )
 
 
