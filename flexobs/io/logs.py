@@ -38,7 +38,7 @@ the target and move it into place, so that a failed run leaves nothing half-writ
 
 Reading streams: :func:`open_log` returns a :class:`LogReader` that yields
 :class:`LogChunk` blocks of at most ``chunk_size`` samples, holding one block in memory at a
-time. Every defect of a log raises :class:`~flexobs.errors.LogError` with one line that names the
+time. Every defect of a log raises :class:`flexobs.errors.LogError` with one line that names the
 file, the line (1-based) and the column; values that look like degrees in a revolute joint's
 position column give one :class:`DegreesWarning` per column.
 """
@@ -101,7 +101,7 @@ class LogChunk:
         Link reference [rad or m], when the log has one.
     first : int
         Where the block's first sample comes from: its line in a CSV file (1-based), or the
-        index of its link message on the link topic of a bag (0-based).
+        index of its link message on the link topic of a bag (0-based) [index].
     """
 
     t: np.ndarray
@@ -662,6 +662,17 @@ class LogReader:
     """A log opened by :func:`open_log`: a context manager and an iterable of
     :class:`LogChunk`, read a block at a time (iterating again starts from the beginning).
 
+    Parameters
+    ----------
+    path : str or path-like
+        The log CSV file.
+    joint_names : sequence of str, length n
+        The robot's joint names, in its joint order.
+    joint_types : sequence of {"revolute", "prismatic"}, length n, optional
+        For the degrees check, which skips prismatic joints; default: all revolute.
+    chunk_size : int
+        Most samples per :class:`LogChunk` [count].
+
     Attributes
     ----------
     path : pathlib.Path
@@ -795,7 +806,7 @@ def open_log(
     link_topic, motor_topic : str
         For a bag: the topics of the link and motor ``sensor_msgs/msg/JointState`` messages.
     chunk_size : int
-        Most samples per :class:`LogChunk`.
+        Most samples per :class:`LogChunk` [count].
 
     Returns
     -------
@@ -830,8 +841,19 @@ def open_log(
 
 
 def read_log(path, joint_names, **options) -> LogChunk:
-    """Read a whole log (see :func:`open_log` for the arguments) into one :class:`LogChunk`,
-    whose ``first`` is the first sample's line (CSV) or link message index (bag)."""
+    """Read a whole log into one :class:`LogChunk`, whose ``first`` is the first sample's line
+    (CSV) or link message index (bag).
+
+    Parameters
+    ----------
+    path : str or path-like
+        A log CSV file or a ROS 2 bag, as for :func:`open_log`.
+    joint_names : sequence of str, length n
+        The robot's joint names, in its joint order.
+    **options
+        The other keyword arguments of :func:`open_log` (``joint_types``, ``link_topic``,
+        ``motor_topic``, ``chunk_size``).
+    """
     with open_log(path, joint_names, **options) as reader:
         return reader.read_all()
 

@@ -41,17 +41,17 @@ class SimulationResult:
     x : numpy.ndarray, shape (N, 4, n)
         True state in error coordinates (x1, x2, x3, x4) [rad, rad/s, rad, rad/s].
     x_hat : numpy.ndarray, shape (N, 4, n)
-        The observer's estimate (9) of ``x``, same units.
+        The observer's estimate (9) of ``x`` [rad, rad/s, rad, rad/s].
     u : numpy.ndarray, shape (N, n)
         Motor torques on the link side [N·m].
     reference : numpy.ndarray, shape (N, 3, n)
         qd, qd', qd'' [rad, rad/s, rad/s²].
     xi : numpy.ndarray, shape (N, 4, n)
-        Observer state (ξ1, ξ2, ξ3, ξ4) of (10).
+        Observer state (ξ1, ξ2, ξ3, ξ4) of (10) [rad, rad/s, rad, rad/s].
     robot_name : str
         Name of the robot simulated.
     robot_fingerprint : str
-        :meth:`ElasticRobot.fingerprint` of the robot simulated.
+        :meth:`flexobs.ElasticRobot.fingerprint` of the robot simulated.
     joint_names : tuple of str
         The robot's joints, in state order.
     settings : dict
@@ -68,10 +68,11 @@ class SimulationResult:
         ``method`` and ``method_reason``, the time tables' ``table_windows`` and
         ``table_exact_windows``, and ``wall_time`` [s].
     robot : dict
-        The robot's :meth:`ElasticRobot.describe`: name, source, joint names and types, K and
-        B3, fingerprints; enough for :func:`flexobs.models.robot_from_description` to rebuild
-        it. A result of flexobs 0.1 (file format 1) holds only ``name``, ``fingerprint`` and
-        ``joint_names`` here; so does a result built without a description.
+        The robot's :meth:`flexobs.ElasticRobot.describe`: name, source, joint names and types,
+        K and B3, fingerprints; enough for
+        :func:`flexobs.model.registry.robot_from_description` to rebuild it. A result of
+        flexobs 0.1 (file format 1) holds only ``name``, ``fingerprint`` and ``joint_names``
+        here; so does a result built without a description.
     """
 
     t: np.ndarray
@@ -120,7 +121,13 @@ class SimulationResult:
         return self.x - self.x_hat
 
     def w_squared(self, joint: int) -> np.ndarray:
-        """‖w_k‖² = Σ_j x̃_jk² for joint index ``joint`` (0-based), shape (N,) (Figs. 2, 3)."""
+        """‖w_k‖² = Σ_j x̃_jk² for joint index ``joint`` (0-based), shape (N,) (Figs. 2, 3).
+
+        Parameters
+        ----------
+        joint : int
+            Joint index k, 0-based [index].
+        """
         if not 0 <= joint < self.n:
             raise IndexError(f"joint index {joint} out of range for {self.n} joints")
         return np.sum(self.error[:, :, joint] ** 2, axis=1)
@@ -171,12 +178,24 @@ class SimulationResult:
         return self.x_hat[:, 3]
 
     def error_at(self, time: float) -> float:
-        """‖x̃‖ at the sample nearest to ``time`` [s]."""
+        """‖x̃‖ at the sample nearest to ``time`` [s].
+
+        Parameters
+        ----------
+        time : float
+            Time [s].
+        """
         return float(self.error_norm[int(np.argmin(np.abs(self.t - time)))])
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
-        """Write the result to an ``.npz`` file (the suffix is added if missing)."""
+        """Write the result to an ``.npz`` file (the suffix is added if missing).
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            Where to write.
+        """
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
@@ -203,6 +222,11 @@ class SimulationResult:
     @classmethod
     def load(cls, path: str | Path) -> SimulationResult:
         """Read a result written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The ``.npz`` file.
 
         Raises
         ------
@@ -282,6 +306,11 @@ class SimulationResult:
 
         Column names are ``x1[joint]``, ``x1_hat[joint]``, ``x1_err[joint]``, ..., ``u[joint]``,
         ``qd[joint]``; the settings go in ``#`` comment lines at the top.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            Where to write the CSV file.
         """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -310,5 +339,11 @@ class SimulationResult:
 
 
 def load_result(path: str | Path) -> SimulationResult:
-    """Read a saved :class:`SimulationResult`; see :meth:`SimulationResult.load`."""
+    """Read a saved :class:`SimulationResult`; see :meth:`SimulationResult.load`.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The ``.npz`` file.
+    """
     return SimulationResult.load(path)

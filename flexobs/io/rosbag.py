@@ -22,7 +22,7 @@ motor message of its stamp until a motor message stamped at or after it arrives 
 Memory stays bounded: at most 10000 link messages wait (the oldest is then paired with what has
 arrived) and at most 10000 motor messages are kept.
 
-Errors are :class:`~flexobs.errors.LogError`, naming the bag, the topic, the message's index on
+Errors are :class:`flexobs.errors.LogError`, naming the bag, the topic, the message's index on
 its topic (0-based) and the joint.
 """
 
@@ -183,9 +183,22 @@ def write_bag(
 class BagReader(LogReader):
     """A ROS 2 bag log (see the module's description), read a block at a time.
 
-    Parameters are those of :func:`open_bag`. Besides :class:`~flexobs.io.logs.LogReader`'s
-    attributes: ``link_topic``, ``motor_topic``, ``topics`` (every topic of the bag, sorted)
-    and ``dropped``, the link messages of the last pass stamped before the first motor message.
+    Besides :class:`flexobs.io.logs.LogReader`'s attributes: ``link_topic``, ``motor_topic``,
+    ``topics`` (every topic of the bag, sorted) and ``dropped``, the link messages of the last
+    pass stamped before the first motor message.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The bag: its folder (with ``metadata.yaml``), or one ``.db3`` or ``.mcap`` file.
+    joint_names : sequence of str, length n
+        The robot's joint names, in its joint order.
+    joint_types : sequence of {"revolute", "prismatic"}, length n, optional
+        For the degrees check; default: all revolute.
+    link_topic, motor_topic : str
+        The topics of the link and motor messages.
+    chunk_size : int
+        Most samples per chunk [count].
     """
 
     format = "rosbag2"
@@ -417,7 +430,7 @@ def open_bag(
     link_topic, motor_topic : str
         The topics of the link and motor messages.
     chunk_size : int
-        Most samples per chunk.
+        Most samples per chunk [count].
 
     Returns
     -------
