@@ -4,7 +4,7 @@ The joint ODE state is s = (q1, q1', q2, q2', ξ1, ξ2, ξ3, ξ4), shape (8 n,).
 see the same input u; the observer sees only y1 = q1 and y2 = q2 of the plant.
 
 States are absolute on input: ``x0`` = (q1, q1', q2, q2') of the plant and ``x_hat0`` =
-(q̂1, q̂1', q̂2, q̂2') of the estimate. The :class:`~flexobs.SimulationResult` stores x and x̂
+(q̂1, q̂1', q̂2, q̂2') of the estimate. The :class:`flexobs.SimulationResult` stores x and x̂
 in the error coordinates (6) of the paper (x1 = q1 - qd, x2 = q1' - qd', x3 = q2, x4 = q2'),
 the coordinates of Figs. 1-3.
 """
@@ -40,7 +40,7 @@ FEEDBACK_SOURCES = ("state", "estimate")
 class ClosedLoop:
     """The right-hand side of plant + controller + observer, with all buffers preallocated.
 
-    When the controller is affine in what it is fed (:meth:`Controller.affine_gain`, true of
+    When the controller is affine in what it is fed (:meth:`flexobs.Controller.affine_gain`, true of
     the three flexobs controllers), every affine term of the plant, the controller, the
     estimates (9) and the observer (10) is folded into one matrix A acting on
     z = (s, w(t), qd, qd', qd''), shape (12 n,), where w(t) is the controller's time-only part:
@@ -59,7 +59,7 @@ class ClosedLoop:
     tabulate_until : float, optional
         With an affine controller, tabulate the time-only inputs (w(t), qd, qd', qd'') over
         [0, ``tabulate_until``] [s] in checked piecewise Chebyshev interpolants
-        (:class:`~flexobs.simulation.time_terms.TimeTable`) instead of evaluating them exactly
+        (:class:`flexobs.simulation.time_terms.TimeTable`) instead of evaluating them exactly
         at every call. None (the default) evaluates exactly.
     """
 
@@ -176,7 +176,16 @@ class ClosedLoop:
 
     # ------------------------------------------------------------------ evaluations
     def input(self, t: float, s: np.ndarray) -> np.ndarray:
-        """Motor torque u at state ``s`` [N·m]; an internal buffer."""
+        """Motor torque u at state ``s`` [N·m]; an internal buffer.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        s : numpy.ndarray, shape (8 n,)
+            Closed-loop state: the plant's (q1, q1', q2, q2') then the observer's ξ
+            [rad, rad/s, rad, rad/s, rad, rad/s, rad, rad/s].
+        """
         n = self.n
         if self.affine:
             self._load(t, s)
@@ -222,7 +231,15 @@ class ClosedLoop:
         """∂s'/∂s, shape (8 n, 8 n), from the analytical ABA derivatives; for Radau and BDF.
 
         The controller's part is exact: G of an affine controller, or its
-        :meth:`~Controller.torque_jacobian`.
+        :meth:`flexobs.Controller.torque_jacobian`.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        s : numpy.ndarray, shape (8 n,)
+            Closed-loop state: the plant's (q1, q1', q2, q2') then the observer's ξ
+            [rad, rad/s, rad, rad/s, rad, rad/s, rad, rad/s].
         """
         n = self.n
         if not self.affine:
@@ -288,7 +305,7 @@ def simulate(*args, **kwargs) -> SimulationResult:
     x_hat0 : array_like, shape (4, n) or (4 n,), or None
         Initial estimate (q̂1, q̂1', q̂2, q̂2') [rad, rad/s, rad, rad/s], absolute like ``x0``.
         None (the default) starts from the measurements: q̂1 = q1(0), q̂2 = q2(0), zero
-        velocities (see :meth:`Observer.initial_state`).
+        velocities (see :meth:`flexobs.Observer.initial_state`).
     plant : ElasticRobot, optional
         A plant other than the observer's model (same number of joints), e.g. to study a model
         error.
@@ -300,13 +317,14 @@ def simulate(*args, **kwargs) -> SimulationResult:
         the measurements behind it); or any of
         :data:`flexobs.simulation.integrator.METHODS` to force one.
     rtol, atol : float
-        Integrator tolerances.
+        Integrator tolerances: relative [-] and absolute, in the units of each state component
+        [rad, rad/s].
     sample_time : float
         Spacing of the stored samples [s].
     max_step : float
         Largest integrator step [s].
     divergence_limit : float
-        The run stops when any state component exceeds this magnitude.
+        The run stops when any state component exceeds this magnitude [rad, rad/s].
     progress : callable(t, t_final), bool or None
         Called as the integration advances (about every 5 % of the span); True prints to stderr.
     settings : dict, optional

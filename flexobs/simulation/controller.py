@@ -47,10 +47,29 @@ class Controller:
     n: int
 
     def torque(self, t, q1, q1_dot, q2, q2_dot, out: np.ndarray) -> np.ndarray:  # pragma: no cover
+        """Motor torque u on the link side, written into ``out`` and returned, shape (n,) [N·m].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        q1, q1_dot : numpy.ndarray, shape (n,)
+            Link positions [rad] and velocities [rad/s] (true or estimated, as the loop feeds).
+        q2, q2_dot : numpy.ndarray, shape (n,)
+            Motor positions [rad] and velocities [rad/s], reflected to the link side.
+        out : numpy.ndarray, shape (n,)
+            Where to write u [N·m].
+        """
         raise NotImplementedError
 
     def torque_jacobian(self, t: float) -> np.ndarray:
-        """∂u/∂(q1, q1', q2, q2'), shape (n, 4 n); zero unless the controller feeds back."""
+        """∂u/∂(q1, q1', q2, q2'), shape (n, 4 n); zero unless the controller feeds back.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         gain = self.affine_gain()
         return np.zeros((self.n, 4 * self.n)) if gain is None else -gain
 
@@ -59,7 +78,13 @@ class Controller:
         return None
 
     def torque_offset(self, t: float) -> np.ndarray:  # pragma: no cover - affine ones only
-        """w(t) of u = w(t) - G (q1, q1', q2, q2'), shape (n,) [N·m]; an internal buffer."""
+        """w(t) of u = w(t) - G (q1, q1', q2, q2'), shape (n,) [N·m]; an internal buffer.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         raise NotImplementedError
 
     def describe(self) -> dict:
@@ -68,7 +93,13 @@ class Controller:
 
 
 class ZeroController(Controller):
-    """No input: u = 0 (the robot falls under gravity)."""
+    """No input: u = 0 (the robot falls under gravity).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints [count].
+    """
 
     def __init__(self, n: int) -> None:
         self.n = int(n)
@@ -172,12 +203,26 @@ class FeedforwardController(Controller):
         self._time = t
 
     def reference_derivatives(self, t: float) -> np.ndarray:
-        """qd and four derivatives at ``t`` as the feedforward uses them, shape (5, n); a buffer."""
+        """qd and four derivatives at ``t`` as the feedforward uses them, shape (5, n); a buffer.
+
+        Units [rad, rad/s, rad/s², rad/s³, rad/s⁴].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         self._update(t)
         return self._jets
 
     def torque_derivatives(self, t: float) -> np.ndarray:
-        """(τd, τd', τd'') along the reference, shape (3, n) [N·m, N·m/s, N·m/s²]."""
+        """(τd, τd', τd'') along the reference, shape (3, n) [N·m, N·m/s, N·m/s²].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         self._update(t)
         tau_ddot = (self._zeta_minus - 2.0 * self._zeta_tau + self._zeta_plus) / self.time_step**2
         return np.stack([self._zeta_tau, self._zeta_tau_dot, tau_ddot])
@@ -186,12 +231,25 @@ class FeedforwardController(Controller):
         """The desired motor trajectory (q2d, q2d', q2d''), shape (3, n) [rad, rad/s, rad/s²].
 
         q2d = qd + K⁻¹ τd, the motor angles at which the springs carry the link torque τd.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
         """
         tau = self.torque_derivatives(t)
         return self._jets[:3] + tau @ self._K_inv.T
 
     def feedforward(self, t: float, out: np.ndarray) -> np.ndarray:
-        """ud(t) = B3 q2d'' + τd, shape (n,) [N·m]."""
+        """ud(t) = B3 q2d'' + τd, shape (n,) [N·m].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        out : numpy.ndarray, shape (n,)
+            Where to write ud [N·m].
+        """
         desired = self.desired(t)
         np.multiply(self.robot.rotor_inertia, desired[2], out=out)
         out += self._zeta_tau

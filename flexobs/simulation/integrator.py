@@ -70,7 +70,7 @@ __all__ = [
     "spectrum_summary",
 ]
 
-#: The methods :func:`~flexobs.simulate` accepts, besides "auto".
+#: The methods :func:`flexobs.simulate` accepts, besides "auto".
 METHODS = ("RK23", "RK45", "DOP853", "Radau", "BDF", "LSODA")
 #: Those that take the analytical Jacobian.
 IMPLICIT_METHODS = ("Radau", "BDF", "LSODA")
@@ -104,9 +104,9 @@ def choose_method(
     method : str
         "auto" or one of :data:`METHODS` (then returned as is).
     loop : ClosedLoop
-        The closed loop, whose analytical :meth:`~ClosedLoop.jacobian` is used.
+        The closed loop, whose analytical :meth:`flexobs.ClosedLoop.jacobian` is used.
     s0 : numpy.ndarray, shape (8 n,)
-        Initial ODE state.
+        Initial ODE state, plant then observer [rad, rad/s, rad, rad/s, rad, rad/s, rad, rad/s].
     t_final : float
         Span [s].
 
@@ -116,7 +116,7 @@ def choose_method(
         The method, a one-line reason (kept in ``result.stats``), and for an automatically
         chosen DOP853 the step cap :data:`STABILITY_STEP` / ρ [s] (None otherwise). An
         automatically chosen DOP853 also runs at :data:`EXPLICIT_TOLERANCE_FACTOR` times the
-        requested rtol and atol (:func:`~flexobs.simulate` applies it), so that its accuracy is
+        requested rtol and atol (:func:`flexobs.simulate` applies it), so that its accuracy is
         close to Radau's at the requested ones.
     """
     if method in METHODS:
@@ -145,7 +145,15 @@ def choose_method(
 
 def spectrum_summary(loop, s0: np.ndarray) -> tuple[float, float]:
     """(ρ, ω): the spectral radius of the closed-loop Jacobian at t = 0 and its fastest
-    oscillatory eigenvalue (|Im λ| ≥ |Re λ|) [1/s]."""
+    oscillatory eigenvalue (|Im λ| ≥ |Re λ|) [1/s].
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The closed loop, whose analytical :meth:`flexobs.ClosedLoop.jacobian` is used.
+    s0 : numpy.ndarray, shape (8 n,)
+        ODE state, plant then observer [rad, rad/s, rad, rad/s, rad, rad/s, rad, rad/s].
+    """
     eigenvalues = np.linalg.eigvals(loop.jacobian(0.0, np.asarray(s0, dtype=float)))
     magnitude = np.abs(eigenvalues)
     oscillatory = np.abs(eigenvalues.imag) >= np.abs(eigenvalues.real)

@@ -4,7 +4,7 @@
 t_k = k / sample_rate the controller sees the true plant state x(t_k) and computes u_k, which is
 held (zero-order hold) until t_{k+1}; the plant, model (1), is integrated over each interval
 [t_k, t_{k+1}] with u_k constant. The true states are then read through the
-:class:`~flexobs.sensors.Sensors` (quantization, noise, delay), which gives what an estimator
+:class:`flexobs.sensors.Sensors` (quantization, noise, delay), which gives what an estimator
 would see: y1, y2 and the logged torque. No estimator runs here; a :class:`SensorRun` writes the
 log (:meth:`SensorRun.write_log`) and the true states (:meth:`SensorRun.write_truth`) to compare
 estimates with.
@@ -118,7 +118,13 @@ class SensorRun:
         return write_bag(path, names, self.t, self.y1, self.y2, self.u_measured, **options)
 
     def write_truth(self, path) -> Path:
-        """Write the true states in the estimate CSV format (t, q1_J, dq1_J, q2_J, dq2_J)."""
+        """Write the true states in the estimate CSV format (t, q1_J, dq1_J, q2_J, dq2_J).
+
+        Parameters
+        ----------
+        path : str or path-like
+            The CSV file to write.
+        """
         from ..io.logs import EstimateWriter
 
         with EstimateWriter(path, self.robot.joint_names) as writer:
@@ -182,7 +188,8 @@ def record(
     progress : bool
         Show a tqdm progress bar.
     rtol, atol : float
-        Tolerances of the integrator (DOP853).
+        Tolerances of the integrator (DOP853): relative [-] and absolute, in the units of each
+        state component [rad, rad/s].
 
     Returns
     -------

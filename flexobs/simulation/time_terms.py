@@ -41,11 +41,12 @@ class TimeTable:
     function : callable(t, out)
         Writes the exact values at time t [s] into ``out``, shape (m,).
     size : int
-        m, the number of values.
+        m, the number of values [count].
     t_final : float
         End of the tabulated span [s].
     block : int
-        The values come in blocks of this many of the same kind and unit (n: w, qd, qd', qd'').
+        The values come in blocks of this many of the same kind and unit (n: w, qd, qd', qd'')
+        [count].
     """
 
     def __init__(
@@ -91,7 +92,15 @@ class TimeTable:
         return table
 
     def evaluate(self, t: float, out: np.ndarray) -> np.ndarray:
-        """The values at ``t`` [s] into ``out`` (m,): from the table, or exact where untabulated."""
+        """The values at ``t`` [s] into ``out`` (m,): from the table, or exact where untabulated.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        out : numpy.ndarray, shape (m,)
+            Where to write the values, in the units ``function`` gives them [various].
+        """
         index = int(t / self.width) if 0.0 <= t <= self.t_final else -1
         if index == self.windows:
             index -= 1
