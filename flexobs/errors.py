@@ -66,6 +66,13 @@ class GainError(ArgumentError):
 class SimulationError(FlexobsError, RuntimeError):
     """A simulation failed (diverged, or the integrator gave up).
 
+    Parameters
+    ----------
+    message : str
+        What went wrong.
+    result : SimulationResult or None
+        What was computed until the run stopped.
+
     Attributes
     ----------
     result : SimulationResult or None
@@ -85,7 +92,7 @@ class ReplayError(ArgumentError):
     """A replay option is out of range or of the wrong type.
 
     For instance the speed, frame rate, opacity, colours, geometry kind, time shown, number of
-    frames, or a robot that is not an :class:`~flexobs.ElasticRobot`.
+    frames, or a robot that is not an :class:`flexobs.ElasticRobot`.
     """
 
 

@@ -115,12 +115,14 @@ class JointSensors:
     Parameters
     ----------
     link_counts : int or float or None
-        Counts per revolution of the link encoder (per metre for a prismatic joint); None: exact.
+        Counts per revolution of the link encoder [count/rev] (per metre for a prismatic
+        joint, [count/m]); None: exact.
     motor_counts : int or float or None
-        Counts per revolution of the motor shaft (the encoder sits before the gearbox); None:
-        exact.
+        Counts per revolution of the motor shaft (the encoder sits before the gearbox)
+        [count/rev]; None: exact.
     gear_ratio : float
-        Motor-shaft revolutions per revolution of q2 (per metre for a prismatic joint), > 0.
+        Motor-shaft revolutions per revolution of q2 [-] (per metre for a prismatic joint,
+        [rev/m]), > 0.
     link_noise : float
         Standard deviation of the noise on y1 [rad] ([m] for a prismatic joint).
     motor_noise : float
@@ -159,7 +161,15 @@ class JointSensors:
             object.__setattr__(self, item.name, value)
 
     def replace(self, overrides: dict, where: str = "joint") -> JointSensors:
-        """A copy with the keys of ``overrides`` replaced (a [joints.<name>] table)."""
+        """A copy with the keys of ``overrides`` replaced (a ``[joints.<name>]`` table).
+
+        Parameters
+        ----------
+        overrides : dict
+            Field name -> new value, in the units of the fields above.
+        where : str
+            What the overrides come from, for error messages.
+        """
         overrides = _check_keys(overrides, JOINT_KEYS, where)
         values = {**self.as_dict(), **overrides}
         checked = self._checked(values, where)
@@ -206,7 +216,7 @@ class Sensors:
         Names are checked against a robot's when the description is resolved
         (:meth:`for_joints`).
     delay : int
-        Whole samples by which the positions y1, y2 arrive late, >= 0.
+        Whole samples by which the positions y1, y2 arrive late, >= 0 [samples].
     seed : int or None
         Seed of the noise when none is given to :meth:`measure`.
 
@@ -250,7 +260,13 @@ class Sensors:
     # ------------------------------------------------------------------ constructors
     @classmethod
     def ideal(cls, sample_rate: float) -> Sensors:
-        """Exact, noise-free readings at ``sample_rate`` [Hz]."""
+        """Exact, noise-free readings at ``sample_rate`` [Hz].
+
+        Parameters
+        ----------
+        sample_rate : float
+            Samples per second [Hz].
+        """
         return cls(sample_rate)
 
     @classmethod
@@ -262,11 +278,11 @@ class Sensors:
         Parameters
         ----------
         sample_rate : float
-            [Hz].
+            Samples per second [Hz].
         link_bits, motor_bits : int
-            Encoder resolutions in bits.
+            Encoder resolutions [bit].
         gear_ratios : float or dict of str to float, optional
-            One gear ratio for every joint, or joint name -> gear ratio (other joints 1).
+            One gear ratio for every joint, or joint name -> gear ratio (other joints 1) [-].
         """
         bits = {}
         for name, value in (("link_bits", link_bits), ("motor_bits", motor_bits)):
@@ -283,7 +299,15 @@ class Sensors:
 
     @classmethod
     def from_dict(cls, document: dict, *, source: str = "the sensor description") -> Sensors:
-        """A description from a dict of the TOML file's layout (module docstring)."""
+        """A description from a dict of the TOML file's layout (module docstring).
+
+        Parameters
+        ----------
+        document : dict
+            The parsed TOML document.
+        source : str
+            What the document comes from, for error messages.
+        """
         document = _check_keys(document, TOP_KEYS, source)
         if "sample_rate" not in document:
             raise SensorError(f"{source} has no sample_rate [Hz]")
@@ -304,6 +328,11 @@ class Sensors:
     @classmethod
     def from_toml(cls, path: str | Path) -> Sensors:
         """Read a sensor file (module docstring).
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The TOML file.
 
         Raises
         ------
@@ -328,7 +357,13 @@ class Sensors:
             raise SensorError(message) from None
 
     def to_toml(self, path: str | Path) -> Path:
-        """Write the description as a sensor file that :meth:`from_toml` reads back equal."""
+        """Write the description as a sensor file that :meth:`from_toml` reads back equal.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The TOML file to write.
+        """
         path = Path(path)
         lines = ["# flexobs sensor description", f"sample_rate = {self.sample_rate!r}  # [Hz]",
                  f"delay = {self.delay}  # samples"]  # fmt: skip
@@ -359,7 +394,13 @@ class Sensors:
         return 1.0 / self.sample_rate
 
     def joint(self, name: str) -> JointSensors:
-        """The sensors of joint ``name``: the default with its own table's overrides."""
+        """The sensors of joint ``name``: the default with its own table's overrides.
+
+        Parameters
+        ----------
+        name : str
+            A joint name.
+        """
         table = self.joints.get(name)
         return self.default if table is None else self.default.replace(table, f"[joints.{name}]")
 
@@ -408,6 +449,13 @@ class Sensors:
 
         A reading error uniform in ± step / 2 has standard deviation step / sqrt(12); the
         noise is independent of it, so the two add in squares.
+
+        Parameters
+        ----------
+        joint_names : sequence of str, length n
+            The robot's joints, in its order.
+        joint_types : sequence of {"revolute", "prismatic"}, length n, optional
+            Default: all revolute.
 
         Returns
         -------
