@@ -1,0 +1,313 @@
+"""One observer run of a sweep: observer (10) alone, against the shared plant run.
+
+What is integrated
+------------------
+The observer state ξ of (10), written as ξ = x(t) + δ where x(t) is the plant's state in the
+error coordinates (6) (x1 = q1 - qd, x2 = q1' - qd', x3 = q2, x4 = q2'). With no estimation
+error the estimates (9) equal x, e1 = e3 = 0, and (10) gives ξ = x exactly; so the solver
+integrates
+
+    δ' = ξ'(t, x(t) + δ) - x'(t)
+
+with ξ' from :meth:`Observer.derivative_unchecked` (the observer's own code) and x' from the
+plant (1). Mathematically this is the observer (10) itself; numerically the plant's elastic
+oscillations, which ξ has to follow, cancel between the two terms, and the solver's steps are
+set by the estimation error alone. On the PUMA 560 (case 1 gains, 2 s, rtol 1e-8) this took
+1.9k evaluations per run against 22k for ξ itself, with the same ‖w̃‖ to 8 digits.
+
+The error is w̃ = x - x̂ with x̂ from (9) (:meth:`Observer.estimate_many`), and the start is
+x̂(0) = x(0) - w̃(0), passed to :meth:`Observer.initial_state` as an absolute estimate.
+
+Method
+------
+LSODA (Adams while non-stiff, BDF with the analytical Jacobian
+:meth:`Observer.derivative_jacobian` once stiff), rtol 1e-8, atol 1e-10 by default. Measured
+on two shared cores, evaluations and time per run of 2 s, LSODA against DOP853 (step capped at
+5 / ρ, the closed loop's rule): pendulum k1 = 100, 1e3, 1e4: 0.5k, 0.3k, 0.3k evaluations
+(0.02-0.03 s) against 0.7k, 5.5k, 49k (0.08, 0.4, 2.5 s); PUMA 560 k1 = 100, 1e3, 1e4: 1.5k,
+1.1k, 0.8k (0.05-0.11 s), against 1.9k (0.16 s) at k1 = 100. The x̃2 modes decay like k1,
+which makes the observer stiff for large k1, and LSODA switches to BDF by itself.
+
+Classification
+--------------
+On ``plan.samples`` evenly spaced samples, with V0 of (13) (the Lyapunov function of
+Theorem 1, non-increasing while the trajectory stays in the region it certifies):
+
+* ``converged``: the run reached t_final, every sample is finite, and from some time
+  ``t_converge`` on, V0(t) <= max(converge_fraction · V0(0), v0_floor);
+* ``diverged``: a component of δ left ``divergence_limit``, or a value became non-finite;
+* ``failed``: the integrator gave up (counted as not converged);
+* ``unconverged``: finite to the end, but V0 has not fallen enough.
+
+The rate is -½ the least-squares slope of ln V0 over the second half of the run, the
+asymptotic exponential rate of √V0 and so of ‖w̃‖ [1/s].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..estimators.gains import ObserverGains
+from ..estimators.observer import Observer
+from .plan import SweepPlan
+from .plant import PlantRun
+
+__all__ = ["SweepContext", "context_for", "run_chunk", "RUN_STATUSES"]
+
+#: The solve_ivp method of the observer runs (module docstring).
+METHOD = "LSODA"
+#: The outcomes of a run.
+RUN_STATUSES = ("converged", "unconverged", "diverged", "failed")
+
+
+def example_setup(robot_name: str):
+    """Robot, base gains, reference, controller and initial plant state of a sweep's example."""
+    from ..paper.examples import example1_setup, example2_setup
+
+    if robot_name == "pendulum":
+        robot, observer, controller, x0, _ = example1_setup(1.0)
+    else:
+        robot, observer, controller, x0, _ = example2_setup(1)
+    return robot, observer.gains, observer.reference, controller, np.asarray(x0, float).ravel()
+
+
+class SweepContext:
+    """Everything the runs of one plan share: robot, plant run, directions, samples.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+
+    Attributes
+    ----------
+    robot : ElasticRobot
+    gains : ObserverGains
+        The example's gains; run gains replace k1.
+    reference : Reference
+    plant : PlantRun
+    times : numpy.ndarray, shape (samples,)
+        Sample times [s].
+    x_error : numpy.ndarray, shape (samples, 4 n)
+        Plant state in error coordinates (6) at the samples.
+    """
+
+    def __init__(self, plan: SweepPlan) -> None:
+        self.plan = plan
+        robot, gains, reference, controller, x0 = example_setup(plan.robot)
+        self.robot, self.gains, self.reference = robot, gains, reference
+        self.controller = controller
+        self.n = n = robot.nv
+        self.x0 = x0
+        self.plant = PlantRun(robot, controller, x0, plan.t_final)
+        self.directions = plan.direction_vectors(4 * n)
+        self.times = np.linspace(0.0, plan.t_final, plan.samples)
+        self.sample_reference = reference.evaluate_many(self.times)
+        states = self.plant.states(self.times)
+        self.sample_states = states
+        self.x_error = states.copy()
+        self.x_error[:, :n] -= self.sample_reference[:, 0]  # (6)
+        self.x_error[:, n : 2 * n] -= self.sample_reference[:, 1]
+        self.sample_B1 = np.array([robot.B1(q) for q in states[:, :n]])  # for V0 (13)
+        self._observers: dict[float, Observer] = {}
+        # buffers of the right-hand side
+        self._state = np.empty(4 * n)
+        self._state_dot = np.empty(4 * n)
+        self._u = np.empty(n)
+        self._xi = np.empty(4 * n)
+        self._xi_dot = np.empty(4 * n)
+
+    # ------------------------------------------------------------------ per k1
+    def gains_for(self, k1: float) -> ObserverGains:
+        """The example's gains with ``k1`` [1/s]."""
+        return dataclasses.replace(self.gains, k1=float(k1))
+
+    def observer(self, k1: float) -> Observer:
+        """The observer for ``k1``, made once."""
+        if k1 not in self._observers:
+            self._observers[k1] = Observer(self.robot, self.gains_for(k1), self.reference)
+        return self._observers[k1]
+
+    def _error_coordinates(self, t: float, state: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """x of (6) from the absolute plant state, into ``out`` (4 n,)."""
+        n = self.n
+        reference = self.reference.evaluate(t)
+        out[:] = state
+        out[:n] -= reference[0]
+        out[n : 2 * n] -= reference[1]
+        return out
+
+    # ------------------------------------------------------------------ one run
+    def initial_offset(self, observer: Observer, w0: np.ndarray) -> np.ndarray:
+        """δ(0) = ξ(0) - x(0) for the initial error w̃(0) = ``w0`` (4 n,)."""
+        n = self.n
+        x = self.x_error[0]
+        x_hat = (x - w0).reshape(4, n)
+        absolute = x_hat.copy()
+        absolute[0] += self.sample_reference[0, 0]  # q̂1 = x̂1 + qd
+        absolute[1] += self.sample_reference[0, 1]  # q̂1' = x̂2 + qd'
+        state0 = self.sample_states[0]
+        xi0 = observer.initial_state(0.0, absolute, state0[:n], state0[2 * n : 3 * n])
+        return xi0 - x
+
+    def errors(self, observer: Observer, offsets: np.ndarray, count: int) -> np.ndarray:
+        """w̃ = x - x̂ at the first ``count`` samples from δ there, shape (count, 4 n)."""
+        n = self.n
+        x = self.x_error[:count]
+        xi = x + offsets
+        states = self.sample_states[:count]
+        x_hat = observer.estimate_many(
+            self.sample_reference[:count], xi.reshape(count, 4, n), states[:, :n],
+            states[:, 2 * n : 3 * n],
+        )  # fmt: skip
+        return x - x_hat.reshape(count, 4 * n)
+
+    def lyapunov(self, observer: Observer, errors: np.ndarray) -> np.ndarray:
+        """V0 of (13) at the first len(errors) samples, shape (count,)."""
+        n = self.n
+        m = observer.matrices
+        w = errors.reshape(len(errors), 4, n)
+        B1 = self.sample_B1[: len(errors)]
+        return 0.5 * (
+            np.einsum("si,ij,sj->s", w[:, 0], m.P1, w[:, 0])
+            + np.einsum("si,sij,sj->s", w[:, 1], B1, w[:, 1])
+            + np.einsum("si,ij,sj->s", w[:, 2], m.P3, w[:, 2])
+            + np.einsum("si,ij,sj->s", w[:, 3], m.P4, w[:, 3])
+        )
+
+    def run(self, index: int) -> dict:
+        """Integrate run ``index`` of the plan and classify it; a JSON-serialisable record."""
+        plan = self.plan
+        n = self.n
+        k1, radius, direction = plan.run(index)
+        observer = self.observer(k1)
+        w0 = radius * self.directions[direction]
+        offset0 = self.initial_offset(observer, w0)
+        state, state_dot, u, xi, xi_dot = (
+            self._state, self._state_dot, self._u, self._xi, self._xi_dot
+        )  # fmt: skip
+        state_into = self.plant.state_into
+        derivative = observer.derivative_unchecked
+        to_error = self._error_coordinates
+
+        def rhs(t, offset):
+            state_into(t, state, u, state_dot)
+            x = to_error(t, state, xi)
+            np.add(x, offset, out=xi)  # ξ = x + δ
+            derivative(t, xi, state[:n], state[2 * n : 3 * n], u, xi_dot)
+            reference = self.reference.evaluate(t)
+            result = xi_dot - state_dot  # δ' = ξ' - x', x' of (6):
+            result[:n] += reference[1]  # x1' = q1' - qd'
+            result[n : 2 * n] += reference[2]  # x2' = q1'' - qd''
+            return result
+
+        def jacobian(t, offset):
+            state_into(t, state, u, state_dot)
+            x = to_error(t, state, xi)
+            np.add(x, offset, out=xi)
+            return observer.derivative_jacobian(t, xi, state[:n], state[2 * n : 3 * n], u)[
+                :, : 4 * n
+            ]
+
+        def diverged(t, offset):
+            return plan.divergence_limit - np.max(np.abs(offset))
+
+        diverged.terminal = True
+        diverged.direction = -1
+        try:
+            solution = solve_ivp(
+                rhs, (0.0, plan.t_final), offset0, method=METHOD, t_eval=self.times,
+                rtol=plan.rtol, atol=plan.atol, events=diverged, jac=jacobian,
+            )  # fmt: skip
+            status_code, message, nfev = solution.status, str(solution.message), solution.nfev
+            offsets = solution.y.T
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            status_code, message, nfev = -1, f"integrator error: {exc}", 0
+            offsets = np.empty((0, 4 * n))
+        count = len(offsets)
+        record = {"run": int(index), "k1": float(k1), "radius": float(radius)}
+        record["direction"] = int(direction)
+        record["method"] = METHOD
+        record["evaluations"] = int(nfev)
+        errors = self.errors(observer, offsets, count) if count else np.empty((0, 4 * n))
+        v0 = self.lyapunov(observer, errors) if count else np.empty(0)
+        record.update(classify(plan, self.times, errors, v0, status_code, message))
+        return record
+
+
+def classify(plan: SweepPlan, times, errors, v0, status_code: int, message: str) -> dict:
+    """Status, convergence time, rate and error sizes of one run (module docstring)."""
+    count = len(v0)
+    finite = bool(count and np.all(np.isfinite(errors)) and np.all(np.isfinite(v0)))
+    norms = np.linalg.norm(errors, axis=1) if count else np.empty(0)
+    out = {
+        "status": "",
+        "converged": False,
+        "t_converge": None,
+        "rate": None,
+        "t_stop": float(times[count - 1]) if count else 0.0,
+        "final_error": _finite_or_none(norms[-1]) if count else None,
+        "max_error": _finite_or_none(np.max(norms)) if finite else None,
+        "v0_ratio": None,
+        "v0_growth": None,
+        "message": message,
+    }
+    if status_code == 1 or (count and not finite):
+        out["status"] = "diverged"
+        if status_code != 1:
+            out["message"] = "the error became non-finite"
+        else:
+            out["message"] = f"a component of xi - x left {plan.divergence_limit:g}"
+        return out
+    if status_code != 0 or count < len(times):
+        out["status"] = "failed"
+        return out
+    v0_start = v0[0]
+    out["v0_ratio"] = _finite_or_none(v0[-1] / v0_start) if v0_start > 0 else None
+    out["v0_growth"] = _finite_or_none(np.max(v0) / v0_start) if v0_start > 0 else None
+    threshold = max(plan.converge_fraction * v0_start, plan.v0_floor)
+    above = np.nonzero(v0 > threshold)[0]
+    if above.size and above[-1] == count - 1:
+        out["status"] = "unconverged"
+    else:
+        out["status"] = "converged"
+        out["converged"] = True
+        out["t_converge"] = float(times[above[-1] + 1]) if above.size else 0.0
+    half = times >= 0.5 * times[-1]
+    positive = half & (v0 > 0)
+    if np.count_nonzero(positive) >= 3:
+        slope = np.polyfit(times[positive], np.log(v0[positive]), 1)[0]
+        out["rate"] = _finite_or_none(-0.5 * slope)
+    return out
+
+
+def _finite_or_none(value) -> float | None:
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+_CACHE = threading.local()
+
+
+def context_for(plan: SweepPlan) -> SweepContext:
+    """The context of ``plan``, built once per thread (a worker process keeps it)."""
+    contexts = getattr(_CACHE, "contexts", None)
+    if contexts is None:
+        contexts = _CACHE.contexts = {}
+    if plan not in contexts:
+        contexts.clear()  # one plan at a time: a context holds a plant run
+        contexts[plan] = SweepContext(plan)
+    return contexts[plan]
+
+
+def run_chunk(plan_description: dict, indices: list[int]) -> list[dict]:
+    """Run the listed runs of a plan (given as its description); their records, in order.
+
+    The task a worker (local process or Dask) executes.
+    """
+    context = context_for(SweepPlan.from_description(plan_description))
+    return [context.run(int(index)) for index in indices]

@@ -1,0 +1,179 @@
+"""The result of a sweep per k1: the measured radius beside the two certified radii.
+
+For each k1 the *measured radius* is the largest radius of the grid up to which every sampled
+run converged (every run at that radius and at every smaller one), and the *first failure* the
+smallest radius at which some run did not converge; the region of attraction, sampled in the
+plan's directions, reaches at least the first and not in every direction to the second. The
+certified radii are those of :func:`flexobs.theory.certify` with ``bound="paper"`` (Theorem 1,
+bound (21)) and ``bound="sharp"``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+__all__ = ["K1Summary", "summarise", "certified_radii", "write_summary", "format_table"]
+
+
+@dataclass(frozen=True)
+class K1Summary:
+    """The sweep's result for one k1.
+
+    Attributes
+    ----------
+    k1 : float
+        [1/s].
+    runs, converged : int
+        Runs recorded and how many converged.
+    measured_radius : float or None
+        Largest radius up to which every sampled run converged; None if one failed at the
+        smallest radius.
+    first_failure : float or None
+        Smallest radius at which a run did not converge; None if all converged.
+    median_rate : float or None
+        Median exponential rate of the converged runs [1/s].
+    paper_radius, sharp_radius : float or None
+        Certified radii (may be inf; 0 when the certificate covers no region); None when no
+        certificate could be computed.
+    paper_holds, sharp_holds : bool or None
+        Whether the certificate's conditions hold.
+    complete : bool
+        Whether every run of this k1 is recorded.
+    """
+
+    k1: float
+    runs: int
+    converged: int
+    measured_radius: float | None
+    first_failure: float | None
+    median_rate: float | None
+    paper_radius: float | None
+    sharp_radius: float | None
+    paper_holds: bool | None
+    sharp_holds: bool | None
+    complete: bool
+
+
+def certified_radii(robot, gains, reference, t_final: float) -> dict:
+    """{"paper": (radius, holds, note), "sharp": ...} from :func:`flexobs.theory.certify`.
+
+    Each entry is (None, None, reason) when the certificate cannot be computed.
+    """
+    try:
+        from ..theory import certify
+    except ImportError:
+        return {b: (None, None, "flexobs.theory.certify is not available") for b in BOUNDS}
+    out = {}
+    for bound in BOUNDS:
+        try:
+            certificate = certify(robot, gains, bound=bound, reference=reference, t_final=t_final)
+        except Exception as exc:  # noqa: BLE001 - a certificate that fails is reported, not fatal
+            out[bound] = (None, None, f"{type(exc).__name__}: {exc}")
+            continue
+        out[bound] = (float(certificate.radius), bool(certificate.holds), "")
+    return out
+
+
+#: The two certificates shown beside the measurement.
+BOUNDS = ("paper", "sharp")
+
+
+def summarise(plan, records: dict, certificates: dict | None = None) -> list[K1Summary]:
+    """One :class:`K1Summary` per k1 of ``plan`` from its ``records`` (by run index).
+
+    ``certificates`` maps k1 to the output of :func:`certified_radii` (missing: None).
+    """
+    certificates = certificates or {}
+    per_k1 = len(plan.radii) * plan.directions
+    out = []
+    for i_k1, k1 in enumerate(plan.k1):
+        mine = [records[i] for i in range(i_k1 * per_k1, (i_k1 + 1) * per_k1) if i in records]
+        by_radius: dict[float, list[bool]] = {}
+        for record in mine:
+            by_radius.setdefault(record["radius"], []).append(bool(record["converged"]))
+        measured = first_failure = None
+        for radius in plan.radii:
+            results = by_radius.get(radius)
+            if not results:
+                break  # not run yet: nothing is known beyond
+            if not all(results):
+                first_failure = radius
+                break
+            measured = radius
+        rates = sorted(r["rate"] for r in mine if r["converged"] and r["rate"] is not None)
+        median = rates[len(rates) // 2] if rates else None
+        certificate = certificates.get(k1, {})
+        paper = certificate.get("paper", (None, None, ""))
+        sharp = certificate.get("sharp", (None, None, ""))
+        out.append(
+            K1Summary(
+                k1=float(k1),
+                runs=len(mine),
+                converged=sum(bool(r["converged"]) for r in mine),
+                measured_radius=measured,
+                first_failure=first_failure,
+                median_rate=median,
+                paper_radius=paper[0],
+                sharp_radius=sharp[0],
+                paper_holds=paper[1],
+                sharp_holds=sharp[1],
+                complete=len(mine) == per_k1,
+            )
+        )
+    return out
+
+
+def _number(value) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float) and math.isinf(value):
+        return "inf"
+    return f"{value:.3g}"
+
+
+def format_table(summaries: list[K1Summary]) -> str:
+    """A Markdown table: k1, runs, converged, measured radius, first failure, certified radii."""
+    header = (
+        "| k1 [1/s] | runs | converged | measured radius | first failure | median rate [1/s] "
+        "| paper radius | sharp radius |\n"
+        "|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+    )
+    rows = []
+    for s in summaries:
+        paper = _number(s.paper_radius) + ("" if s.paper_holds in (None, True) else " (fails)")
+        sharp = _number(s.sharp_radius) + ("" if s.sharp_holds in (None, True) else " (fails)")
+        measured = _number(s.measured_radius)
+        if s.first_failure is None and s.measured_radius is not None:
+            measured = ">= " + measured
+        rows.append(
+            f"| {s.k1:g} | {s.runs} | {s.converged} | {measured} | {_number(s.first_failure)} "
+            f"| {_number(s.median_rate)} | {paper} | {sharp} |"
+        )
+    return header + "\n".join(rows) + "\n"
+
+
+def _json_value(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return "inf" if value > 0 else str(value)
+    return value
+
+
+def write_summary(path: str | Path, summaries: list[K1Summary], plan) -> Path:
+    """Write the summaries as CSV (``.csv``) or JSON (anything else); returns the path."""
+    path = Path(path)
+    rows = [{k: _json_value(v) for k, v in asdict(s).items()} for s in summaries]
+    if path.suffix.lower() == ".csv":
+        with path.open("w", newline="", encoding="utf-8") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(rows[0]) if rows else ["k1"])
+            writer.writeheader()
+            writer.writerows(rows)
+    else:
+        path.write_text(
+            json.dumps({"plan": plan.describe(), "summary": rows}, indent=2) + "\n",
+            encoding="utf-8",
+        )
+    return path
