@@ -91,7 +91,8 @@ class FiniteDifference(StreamingEstimator):
     Parameters
     ----------
     robot_or_n : ElasticRobot or int
-        The robot (its number of joints and joint names are used) or the number of joints n.
+        The robot (its number of joints and joint names are used) or the number of joints n
+        [count].
     cutoff : float, array_like of shape (n,), or None
         Cut-off frequency f_c of the link-velocity filter [Hz], one for all joints or one per
         joint; None (or inf for a joint) differences without filtering. Default 20 Hz.
@@ -206,7 +207,8 @@ class HighGainObserver(StreamingEstimator):
     Parameters
     ----------
     robot_or_n : ElasticRobot or int
-        The robot (its number of joints and joint names are used) or the number of joints n.
+        The robot (its number of joints and joint names are used) or the number of joints n
+        [count].
     bandwidth : float or array_like of shape (n,)
         ω of the link-side observers [rad/s], one for all joints or one per joint. Default 100.
     motor_bandwidth : float or array_like of shape (n,), optional

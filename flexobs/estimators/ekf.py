@@ -8,7 +8,7 @@ covariance R = diag(link_noise², motor_noise²). Between samples the state foll
 with the torque u_k held over [t_k, t_{k+1}) and w white noise on the accelerations (model
 error): q1'' gets w1 of spectral density ``acceleration_noise``, and q2'' gets B3⁻¹ w3, w3 a
 torque error of spectral density ``torque_noise``. FD is Pinocchio's ABA; J = ∂f/∂x comes
-from Pinocchio's analytical ABA derivatives (:meth:`ElasticRobot.plant_jacobian`).
+from Pinocchio's analytical ABA derivatives (:meth:`flexobs.ElasticRobot.plant_jacobian`).
 
 Prediction over a period h: exponential Rosenbrock-Euler,
 
@@ -44,7 +44,7 @@ Why not filterpy: its ``ExtendedKalmanFilter.predict`` propagates the state line
 (gravity, Coriolis and the held torque are not a linear map of x), and it leaves F and Q to
 the caller, that is, everything this module computes; its objects keep and mutate their
 state on every call, which does not fit the all-or-nothing samples of
-:class:`~flexobs.estimators.streaming.StreamingEstimator`; and it would add a dependency for
+:class:`flexobs.estimators.streaming.StreamingEstimator`; and it would add a dependency for
 the thirty lines of the update. This module is self-contained.
 
 Tuning

@@ -31,7 +31,18 @@ _MATRIX_NAMES = ("P1", "P3", "P4", "H11", "H31", "H32")
 
 
 def check_example2_case(case) -> int:
-    """``case`` as an int if it names a case of Example 2 (1, 2 or 3), else :class:`GainError`."""
+    """``case`` as an int if it names a case of Example 2 (1, 2 or 3).
+
+    Parameters
+    ----------
+    case : int
+        Case number of Example 2 [-].
+
+    Raises
+    ------
+    flexobs.GainError
+        For any other value.
+    """
     if isinstance(case, bool) or case not in EXAMPLE2_CASES:
         raise GainError(f"Example 2 case must be one of {list(EXAMPLE2_CASES)}, got {case!r}")
     return int(case)
@@ -43,6 +54,29 @@ class ObserverMatrices:
 
     ``H21t``, ``H41t`` and ``H42t`` stand for the paper's H̃21 (without its k1 B1(y1) H11 part,
     which depends on y1 and is applied inside (10.2)), H̃41 and H̃42.
+
+    The units follow from (10) and V0 (13), whose every term is an energy [J]: e1, e3 are
+    positions [rad] and the rows of ξ' are [rad/s, rad/s², rad/s, rad/s²].
+
+    Attributes
+    ----------
+    k1, k2 : float
+        Velocity gains of (9) [1/s].
+    P1, P3 : numpy.ndarray, shape (n, n)
+        Weights of V0 (13) on the position errors x̃1, x̃3 [N·m/rad].
+    P4 : numpy.ndarray, shape (n, n)
+        Weight of V0 (13) on the motor velocity error x̃4 [kg·m²].
+    H11, H12 : numpy.ndarray, shape (n, n)
+        Injection gains of e1 and e3 into ξ1' (10.1) [1/s].
+    H21, H22 : numpy.ndarray, shape (n, n)
+        Injection gains of e1 and e3 into the torque of (10.2), H21 = P1 and H22 = K (17)
+        [N·m/rad].
+    H31, H32 : numpy.ndarray, shape (n, n)
+        Injection gains of e1 and e3 into ξ3' (10.3) [1/s].
+    H41, H42 : numpy.ndarray, shape (n, n)
+        Injection gains of e1 and e3 into ξ4' (10.4), H41 = 0 (17) [1/s²].
+    Q1, Q2 : numpy.ndarray, shape (n, n)
+        H11ᵀ P1 + P1 H11 and H32ᵀ P3 + P3 H32 of (22) [N·m/(rad·s)].
     """
 
     k1: float
@@ -86,7 +120,8 @@ class ObserverGains:
     k2 : float
         Motor velocity gain of (9) [1/s].
     P1, P3, P4 : float, array_like
-        Symmetric positive definite weights of V0 (13).
+        Symmetric positive definite weights of V0 (13): P1 and P3 on the position errors
+        [N·m/rad], P4 on the motor velocity error [kg·m²] (every term of V0 is an energy).
     H11, H31, H32 : float, array_like
         Output-injection gains of (10.1) and (10.3) [1/s].
     """
@@ -126,18 +161,36 @@ class ObserverGains:
     # ------------------------------------------------------------------ presets
     @classmethod
     def paper(cls, k1: float = 100.0, k2: float = 10.0) -> ObserverGains:
-        """The paper's suggested choice (25): H11 = H32 = P1 = P3 = P4 = I, H31 = 0."""
+        """The paper's suggested choice (25): H11 = H32 = P1 = P3 = P4 = I, H31 = 0.
+
+        Parameters
+        ----------
+        k1, k2 : float
+            Velocity gains of (9) [1/s].
+        """
         return cls(k1=k1, k2=k2)
 
     @classmethod
     def example1(cls, p1: float) -> ObserverGains:
-        """Example 1: k1 = 100, k2 = 10, P3 = P4 = H11 = H32 = 1, H31 = 0, P1 = H21 = ``p1``."""
+        """Example 1: k1 = 100, k2 = 10, P3 = P4 = H11 = H32 = 1, H31 = 0, P1 = H21 = ``p1``.
+
+        Parameters
+        ----------
+        p1 : float
+            P1 = H21 [N·m/rad].
+        """
         return cls(k1=100.0, k2=10.0, P1=float(p1))
 
     @classmethod
     def example2(cls, case: int) -> ObserverGains:
         """Example 2, ``case`` 1, 2 or 3: P1 = diag(1, p1, p2, 1, 1, 1), H32 = diag(1, p3, p4,
-        1, 1, 1), k1 = 100, k2 = 10, P3 = P4 = H11 = I, H31 = 0."""
+        1, 1, 1), k1 = 100, k2 = 10, P3 = P4 = H11 = I, H31 = 0.
+
+        Parameters
+        ----------
+        case : int
+            Case number, 1, 2 or 3 [-].
+        """
         p1, p2, p3, p4 = EXAMPLE2_CASES[check_example2_case(case)]
         return cls(
             k1=100.0,
@@ -148,7 +201,15 @@ class ObserverGains:
 
     # ------------------------------------------------------------------ expansion
     def matrix(self, name: str, n: int) -> np.ndarray:
-        """The gain ``name`` as an (n, n) array."""
+        """The gain ``name`` as an (n, n) array.
+
+        Parameters
+        ----------
+        name : str
+            One of "P1", "P3", "P4", "H11", "H31", "H32".
+        n : int
+            Number of joints [count].
+        """
         value = np.asarray(getattr(self, name), dtype=float)
         if value.ndim == 0:
             return value * np.eye(n)
@@ -163,7 +224,15 @@ class ObserverGains:
         return value.copy()
 
     def matrices_for_size(self, n: int, check_only: bool = False):
-        """Check (22) and positive definiteness for size ``n``; return the expanded matrices."""
+        """Check (22) and positive definiteness for size ``n``; return the expanded matrices.
+
+        Parameters
+        ----------
+        n : int
+            Number of joints [count].
+        check_only : bool
+            Return None instead of (P1, P3, P4, H11, H31, H32, Q1, Q2).
+        """
         P1, P3, P4, H11, H31, H32 = (self.matrix(name, n) for name in _MATRIX_NAMES)
         for name, matrix in (("P1", P1), ("P3", P3), ("P4", P4)):
             check_spd(matrix, name, GainError)

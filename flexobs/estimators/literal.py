@@ -1,6 +1,6 @@
 """Observer (10) written as the paper writes it: the benchmark baseline and an independent check.
 
-:class:`~flexobs.Observer` never forms B1: it folds everything affine into one matrix product and
+:class:`flexobs.Observer` never forms B1: it folds everything affine into one matrix product and
 gets (10.2) from one ABA call. :class:`LiteralObserver` computes the same ξ' the way (10) reads,
 
     B1(y1) ξ2' = -C1(y1, v̂) v̂ - K (y1 - ξ3) - h(y1) - B1(y1) qd'' + H̃21 e1 + H̃22 e3    (10.2)
@@ -8,10 +8,10 @@ gets (10.2) from one ABA call. :class:`LiteralObserver` computes the same ξ' th
 with B1 from CRBA, C1 from ``computeCoriolisMatrix``, h from ``computeGeneralizedGravity`` and a
 Cholesky solve, and (10.1), (10.3), (10.4) term by term.
 
-What it shares with :class:`~flexobs.Observer`: the argument checks and the reference object
+What it shares with :class:`flexobs.Observer`: the argument checks and the reference object
 (``observer_parts``), and the matrices H11, H12, H21, H22, H31, H32 of
-:class:`ObserverMatrices` (conditions (17) for H12, H21, H22). The gains of (10.4) it forms
-itself from the free gains and the robot, without :class:`ObserverMatrices`: (17) gives
+:class:`flexobs.ObserverMatrices` (conditions (17) for H12, H21, H22). The gains of (10.4) it forms
+itself from the free gains and the robot, without :class:`flexobs.ObserverMatrices`: (17) gives
 H41 = 0 and H42 = P4⁻¹ P3 - B3⁻¹ K, hence H̃41 = H41 + k2 H31 = k2 H31 and
 H̃42 = H42 + k2 H32, with P4⁻¹ P3 by a Cholesky solve. H̃21 e1 + H̃22 e3 is applied as written
 below. So agreement of the two checks the affine assembly, the ABA shortcut, the H̃ relations

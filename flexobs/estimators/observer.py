@@ -41,7 +41,17 @@ _FLOAT = np.dtype(float)
 def observer_parts(
     robot: ElasticRobot, gains: ObserverGains, reference
 ) -> tuple[Reference, ObserverMatrices]:
-    """Check an observer's arguments; return its reference and the matrices of (10)."""
+    """Check an observer's arguments; return its reference and the matrices of (10).
+
+    Parameters
+    ----------
+    robot : ElasticRobot
+        The robot, n joints.
+    gains : ObserverGains
+        The free gains.
+    reference : Reference or callable
+        The link reference qd (see :func:`flexobs.model.reference.as_reference`).
+    """
     if not isinstance(robot, ElasticRobot):
         raise ArgumentTypeError(f"robot must be an ElasticRobot, got {type(robot).__name__}")
     if not isinstance(gains, ObserverGains):
@@ -168,7 +178,7 @@ class Observer:
         u : array_like, shape (n,)
             Motor torques [N·m].
         out : numpy.ndarray, shape (4 n,), optional
-            Where to write ξ'.
+            Where to write ξ' [rad/s, rad/s², rad/s, rad/s²].
 
         Returns
         -------
@@ -233,7 +243,21 @@ class Observer:
         return out
 
     def derivative_unchecked(self, t, xi, y1, y2, u, out: np.ndarray) -> np.ndarray:
-        """:meth:`derivative` without input checks: flat float arrays of the right sizes only."""
+        """:meth:`derivative` without input checks: flat float arrays of the right sizes only.
+
+        Parameters
+        ----------
+        t : float
+            Time [s], at which the reference is evaluated.
+        xi : numpy.ndarray, shape (4 n,)
+            Observer state (ξ1, ξ2, ξ3, ξ4) [rad, rad/s, rad, rad/s].
+        y1, y2 : numpy.ndarray, shape (n,)
+            Measured link and motor positions [rad].
+        u : numpy.ndarray, shape (n,)
+            Motor torques [N·m].
+        out : numpy.ndarray, shape (4 n,)
+            Where to write ξ' [rad/s, rad/s², rad/s, rad/s²].
+        """
         self._z_xi[:] = xi
         self._z_y1[:] = y1
         self._z_y2[:] = y2
@@ -245,6 +269,17 @@ class Observer:
 
         Unchecked inputs, as for :meth:`derivative_unchecked`; ABA derivatives are Pinocchio's
         analytical ones.
+
+        Parameters
+        ----------
+        t : float
+            Time [s], at which the reference is evaluated.
+        xi : numpy.ndarray, shape (4 n,)
+            Observer state (ξ1, ξ2, ξ3, ξ4) [rad, rad/s, rad, rad/s].
+        y1, y2 : numpy.ndarray, shape (n,)
+            Measured link and motor positions [rad].
+        u : numpy.ndarray, shape (n,)
+            Motor torques [N·m].
         """
         n = self.n
         z = self._z
@@ -265,7 +300,17 @@ class Observer:
 
     # ------------------------------------------------------------------ estimates (9)
     def estimate(self, t: float, xi, y1, y2) -> np.ndarray:
-        """The estimates x̂ of (9), shape (4, n), in error coordinates [rad, rad/s, rad, rad/s]."""
+        """The estimates x̂ of (9), shape (4, n), in error coordinates [rad, rad/s, rad, rad/s].
+
+        Parameters
+        ----------
+        t : float
+            Time [s], at which the reference is evaluated.
+        xi : array_like, shape (4 n,) or (4, n)
+            Observer state (ξ1, ξ2, ξ3, ξ4) [rad, rad/s, rad, rad/s].
+        y1, y2 : array_like, shape (n,)
+            Measured link and motor positions [rad].
+        """
         n = self.n
         xi = as_vector(np.asarray(xi, dtype=float).reshape(-1), 4 * n, "xi")
         y1 = as_vector(y1, n, "y1")
@@ -278,6 +323,17 @@ class Observer:
         Error coordinates [rad, rad/s, rad, rad/s]; the estimated link velocity is
         x̂2 + qd'. Unchecked flat float arrays, no allocation: for per-sample use. The one
         implementation of (9): :attr:`estimate_matrix` times (ξ, y1, y2, 0, qd, qd', qd'').
+
+        Parameters
+        ----------
+        t : float
+            Time [s], at which the reference is evaluated.
+        xi : numpy.ndarray, shape (4 n,)
+            Observer state (ξ1, ξ2, ξ3, ξ4) [rad, rad/s, rad, rad/s].
+        y1, y2 : numpy.ndarray, shape (n,)
+            Measured link and motor positions [rad].
+        out : numpy.ndarray, shape (4 n,)
+            Where to write x̂ [rad, rad/s, rad, rad/s].
         """
         n = self.n
         z = self._z_estimate
@@ -293,15 +349,16 @@ class Observer:
         Parameters
         ----------
         reference : numpy.ndarray, shape (N, 3, n)
-            qd, qd', qd'' at each sample.
+            qd, qd', qd'' at each sample [rad, rad/s, rad/s²].
         xi : numpy.ndarray, shape (N, 4, n)
-            Observer states.
+            Observer states (ξ1, ξ2, ξ3, ξ4) [rad, rad/s, rad, rad/s].
         y1, y2 : numpy.ndarray, shape (N, n)
             Measured link and motor positions [rad].
 
         Returns
         -------
         numpy.ndarray, shape (N, 4, n)
+            x̂ in error coordinates [rad, rad/s, rad, rad/s].
         """
         n = self.n
         samples = np.shape(xi)[0]
@@ -313,11 +370,31 @@ class Observer:
         return (z @ self._estimate.T).reshape(samples, 4, n)
 
     def link_velocity(self, t: float, xi, y1, y2) -> np.ndarray:
-        """Estimated link velocities x̂2 + qd', shape (n,) [rad/s]."""
+        """Estimated link velocities x̂2 + qd', shape (n,) [rad/s].
+
+        Parameters
+        ----------
+        t : float
+            Time [s], at which the reference is evaluated.
+        xi : array_like, shape (4 n,) or (4, n)
+            Observer state (ξ1, ξ2, ξ3, ξ4) [rad, rad/s, rad, rad/s].
+        y1, y2 : array_like, shape (n,)
+            Measured link and motor positions [rad].
+        """
         return self.estimate(t, xi, y1, y2)[1] + self.reference.evaluate(t)[1]
 
     def motor_velocity(self, t: float, xi, y1, y2) -> np.ndarray:
-        """Estimated motor velocities x̂4, shape (n,) [rad/s]."""
+        """Estimated motor velocities x̂4, shape (n,) [rad/s].
+
+        Parameters
+        ----------
+        t : float
+            Time [s], at which the reference is evaluated.
+        xi : array_like, shape (4 n,) or (4, n)
+            Observer state (ξ1, ξ2, ξ3, ξ4) [rad, rad/s, rad, rad/s].
+        y1, y2 : array_like, shape (n,)
+            Measured link and motor positions [rad].
+        """
         return self.estimate(t, xi, y1, y2)[3]
 
     def initial_state(self, t0: float, x_hat0, y1, y2) -> np.ndarray:

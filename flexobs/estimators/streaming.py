@@ -14,12 +14,12 @@ Conventions shared by every estimator:
 - ``reset(t0, y1, y2, x_hat0=None, u=None)`` starts the estimate; without ``x_hat0`` it starts
   from the measurements: q̂1 = y1, q̂2 = y2, zero velocities.
 - A sample that is rejected (wrong shape, a non-finite value, t not after the previous t)
-  raises :class:`~flexobs.SampleError` and leaves the estimator's state exactly as it was; an
-  estimate that becomes non-finite raises :class:`~flexobs.EstimationError`, and the state stays
+  raises :class:`flexobs.SampleError` and leaves the estimator's state exactly as it was; an
+  estimate that becomes non-finite raises :class:`flexobs.EstimationError`, and the state stays
   at the last good sample.
 
 The same object serves a control loop (one ``update`` per tick), a simulation and a log
-(:meth:`StreamingEstimator.run` over arrays, :func:`~flexobs.estimate_log` over a file).
+(:meth:`StreamingEstimator.run` over arrays, :func:`flexobs.estimate_log` over a file).
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ def single_threaded_blas():
     covariance, a matrix exponential) to its threads and waits for them; on a busy machine that
     wait costs far more than the product (measured: an EKF update on the pendulum took 4.3 ms
     with OpenBLAS's threads on two loaded cores, 0.23 ms with one). :meth:`StreamingEstimator.run`
-    and :func:`~flexobs.estimate_log` run inside it; a control loop calling ``update`` directly
+    and :func:`flexobs.estimate_log` run inside it; a control loop calling ``update`` directly
     can do the same (``with single_threaded_blas(): ...``), or set ``OPENBLAS_NUM_THREADS=1``.
     """
     from threadpoolctl import threadpool_limits
@@ -54,6 +54,13 @@ def single_threaded_blas():
 
 class Estimate:
     """One sample's estimate, absolute and in joint space.
+
+    Parameters
+    ----------
+    t : float
+        Time of the sample [s].
+    x : numpy.ndarray, shape (4, n)
+        (q̂1, q̂1', q̂2, q̂2') [rad, rad/s, rad, rad/s] ([m, m/s] for prismatic joints).
 
     Attributes
     ----------
@@ -98,16 +105,16 @@ class Estimate:
 class StreamingEstimator(ABC):
     """Base of every estimator: input checks, the sample clock, and all-or-nothing updates.
 
-    Subclasses implement :meth:`_start` (the state at the first sample) and :meth:`_advance`
+    Subclasses implement ``_start`` (the state at the first sample) and ``_advance``
     (a candidate state at the next sample, written into their own scratch buffers, and its
-    estimate), then :meth:`_accept` (make the candidate the state). The base class checks every
-    sample before :meth:`_advance` runs and checks the estimate before :meth:`_accept`, so a
+    estimate), then ``_accept`` (make the candidate the state). The base class checks every
+    sample before ``_advance`` runs and checks the estimate before ``_accept``, so a
     rejected sample changes nothing.
 
     Parameters
     ----------
     n : int
-        Number of joints.
+        Number of joints [count].
     joint_names : sequence of str, optional
         Joint names, for messages and logs.
 
@@ -242,7 +249,8 @@ class StreamingEstimator(ABC):
         y1, y2, u : array_like, shape (N, n)
             Measured link and motor positions [rad or m] and torques [N·m or N].
         x_hat0 : array_like, shape (4, n), optional
-            As for :meth:`reset`.
+            Initial estimate (q̂1, q̂1', q̂2, q̂2') [rad, rad/s, rad, rad/s], as for
+            :meth:`reset`.
 
         Returns
         -------
@@ -293,7 +301,7 @@ class StreamingEstimator(ABC):
 
     @abstractmethod
     def _accept(self) -> None:
-        """Make the candidate state of the last :meth:`_advance` the state."""
+        """Make the candidate state of the last ``_advance`` the state."""
 
     # ------------------------------------------------------------------ checks
     def _time(self, t) -> float:
