@@ -10,11 +10,11 @@ x2 = q1' - qd' = -½ at t = 0; taken literally (``x_hat0_reading="literal"``, th
 initial link-velocity error is x̃2(0) = -0.51. Reading 0.01 as an estimate of q1'(0) instead
 (``x_hat0_reading="velocity"``) gives x̃2(0) = -0.01. The setups return x̂(0) absolute,
 (q̂1, q̂1', q̂2, q̂2') = x̂ + (qd, qd', 0, 0) at t = 0, the convention of
-:func:`~flexobs.simulate`; the initial conditions are those of 0.1, where x̂(0) was given in
+:func:`flexobs.simulate`; the initial conditions are those of 0.1, where x̂(0) was given in
 error coordinates.
 
 The tracking input is not given in the paper; both examples use
-:class:`~flexobs.TrackingController` fed with the true state unless ``feedback="estimate"``.
+:class:`flexobs.TrackingController` fed with the true state unless ``feedback="estimate"``.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ def _initial_estimates(moving, reference0: np.ndarray, reading: str) -> np.ndarr
     """The paper's x̂(0), 0.01 on x̂2 and x̂4 of the moving joints, made absolute.
 
     ``reference0`` is (qd, qd', qd'') at t = 0, shape (3, n). Returns (q̂1, q̂1', q̂2, q̂2'),
-    shape (4, n), the convention of :func:`~flexobs.simulate`.
+    shape (4, n), the convention of :func:`flexobs.simulate`.
     """
     if reading not in X_HAT0_READINGS:
         raise ArgumentError(f"x_hat0_reading must be one of {X_HAT0_READINGS}, got {reading!r}")
@@ -72,7 +72,15 @@ def _initial_estimates(moving, reference0: np.ndarray, reading: str) -> np.ndarr
 
 
 def example1_setup(p1: float, x_hat0_reading: str = "literal"):
-    """Robot, observer, controller, x0 and x̂(0) (absolute) of Example 1 for P1 = ``p1``."""
+    """Robot, observer, controller, x0 and x̂(0) (absolute) of Example 1 for P1 = ``p1``.
+
+    Parameters
+    ----------
+    p1 : float
+        P1 = H21 [N·m/rad].
+    x_hat0_reading : {"literal", "velocity"}
+        How x̂2(0) = 0.01 is read (module docstring).
+    """
     p1 = as_number(p1, "p1", positive=True, error=GainError)
     robot = elastic_pendulum()
     reference = SigmoidReference([1.0])
@@ -84,7 +92,17 @@ def example1_setup(p1: float, x_hat0_reading: str = "literal"):
 
 
 def example2_setup(case: int, x_hat0_reading: str = "literal", robot: ElasticRobot | None = None):
-    """Robot, observer, controller, x0 and x̂(0) (absolute) of Example 2, ``case`` 1, 2 or 3."""
+    """Robot, observer, controller, x0 and x̂(0) (absolute) of Example 2, ``case`` 1, 2 or 3.
+
+    Parameters
+    ----------
+    case : int
+        Case of Example 2, 1, 2 or 3 [-].
+    x_hat0_reading : {"literal", "velocity"}
+        How x̂2(0) = 0.01 is read (module docstring).
+    robot : ElasticRobot, optional
+        Replaces the bundled PUMA 560 (same joints).
+    """
     case = check_example2_case(case)
     robot = robot or puma560()
     reference = SigmoidReference([0.0, 1.0, 1.0, 0.0, 0.0, 0.0])
@@ -108,7 +126,7 @@ def example1(
     Parameters
     ----------
     p1 : float
-        P1 = H21.
+        P1 = H21 [N·m/rad].
     x_hat0_reading : {"literal", "velocity"}
         How x̂2(0) = 0.01 is read (module docstring).
     t_final : float
@@ -116,7 +134,7 @@ def example1(
     feedback : {"state", "estimate"}
         What the tracking controller sees.
     **simulate_options
-        Passed to :func:`~flexobs.simulate` (rtol, atol, sample_time, progress, ...).
+        Passed to :func:`flexobs.simulate` (rtol, atol, sample_time, progress, ...).
     """
     robot, observer, controller, x0, x_hat0 = example1_setup(p1, x_hat0_reading)
     settings = {"example": 1, "p1": float(p1), "x_hat0_reading": x_hat0_reading}
@@ -137,8 +155,20 @@ def example2(
 ) -> SimulationResult:
     """Run Example 2 (PUMA 560) for ``case`` 1, 2 or 3 (Figs. 2, 3).
 
-    Parameters are as for :func:`example1`; ``robot`` replaces the bundled PUMA 560 (same
-    joints), e.g. one with other stiffness values.
+    Parameters
+    ----------
+    case : int
+        Case of Example 2, 1, 2 or 3 [-].
+    x_hat0_reading : {"literal", "velocity"}
+        How x̂2(0) = 0.01 is read (module docstring).
+    t_final : float
+        Simulated span [s].
+    feedback : {"state", "estimate"}
+        What the tracking controller sees.
+    robot : ElasticRobot, optional
+        Replaces the bundled PUMA 560 (same joints), e.g. one with other stiffness values.
+    **simulate_options
+        Passed to :func:`flexobs.simulate` (rtol, atol, sample_time, progress, ...).
     """
     robot, observer, controller, x0, x_hat0 = example2_setup(case, x_hat0_reading, robot)
     p = EXAMPLE2_CASES[case]

@@ -32,7 +32,23 @@ def plot_error_components(
     title="",
     t_max: float = 5.0,
 ) -> Path:
-    """Fig. 1: the four error components of one joint against time [s], one curve per run."""
+    """Fig. 1: the four error components of one joint against time [s], one curve per run.
+
+    Parameters
+    ----------
+    results : sequence of SimulationResult
+        The runs, one curve each.
+    labels : sequence of str
+        Their legend labels.
+    path : str or path-like
+        The image file to write.
+    joint : int
+        Joint index, 0-based [index].
+    title : str
+        Figure title.
+    t_max : float
+        End of the time axis [s].
+    """
     figure = _figure((10, 6.5))
     axes = figure.subplots(2, 2, sharex=True)
     for result, label in zip(results, labels, strict=True):
@@ -54,7 +70,21 @@ def plot_error_components(
 def plot_w_squared(
     results: Sequence[SimulationResult], labels: Sequence[str], joint: int, path, title=""
 ) -> Path:
-    """Figs. 2 and 3: ‖w_k‖² = Σ_j x̃_jk² of joint ``joint`` (0-based), log scale."""
+    """Figs. 2 and 3: ‖w_k‖² = Σ_j x̃_jk² of joint ``joint`` (0-based), log scale.
+
+    Parameters
+    ----------
+    results : sequence of SimulationResult
+        The runs, one curve each.
+    labels : sequence of str
+        Their legend labels.
+    joint : int
+        Joint index k, 0-based [index].
+    path : str or path-like
+        The image file to write.
+    title : str
+        Figure title.
+    """
     figure = _figure((7.5, 4.5))
     axis = figure.subplots()
     for result, label in zip(results, labels, strict=True):
@@ -70,7 +100,19 @@ def plot_w_squared(
 
 
 def plot_error_norms(results: Sequence[SimulationResult], labels: Sequence[str], path, title=""):
-    """‖x̃(t)‖ of every run on a log scale."""
+    """‖x̃(t)‖ of every run on a log scale.
+
+    Parameters
+    ----------
+    results : sequence of SimulationResult
+        The runs, one curve each.
+    labels : sequence of str
+        Their legend labels.
+    path : str or path-like
+        The image file to write.
+    title : str
+        Figure title.
+    """
     figure = _figure((7.5, 4.5))
     axis = figure.subplots()
     for result, label in zip(results, labels, strict=True):

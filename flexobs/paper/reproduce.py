@@ -25,7 +25,21 @@ __all__ = ["RunSpec", "run_all", "reproduce", "example1_runs", "example2_runs"]
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One simulation to run: Example 1 with ``value`` = P1, or Example 2 with ``value`` = case."""
+    """One simulation to run: Example 1 with ``value`` = P1, or Example 2 with ``value`` = case.
+
+    Parameters
+    ----------
+    example : int
+        1 or 2 [-].
+    value : float
+        P1 = H21 for Example 1 [N·m/rad], the case (1, 2 or 3) for Example 2 [-].
+    x_hat0_reading : {"literal", "velocity"}
+        How x̂2(0) = 0.01 is read (see :mod:`flexobs.paper.examples`).
+    feedback : {"state", "estimate"}
+        What the tracking controller sees.
+    t_final : float
+        Simulated span [s].
+    """
 
     example: int
     value: float
@@ -47,12 +61,30 @@ class RunSpec:
 
 
 def example1_runs(p1_values=EXAMPLE1_P1, **options) -> list[RunSpec]:
-    """Run specifications for Example 1."""
+    """Run specifications for Example 1.
+
+    Parameters
+    ----------
+    p1_values : iterable of float
+        P1 = H21 of each run [N·m/rad].
+    **options
+        Fields of :class:`RunSpec` shared by every run (``x_hat0_reading``, ``feedback``,
+        ``t_final``).
+    """
     return [RunSpec(1, float(p1), **options) for p1 in p1_values]
 
 
 def example2_runs(cases=tuple(EXAMPLE2_CASES), **options) -> list[RunSpec]:
-    """Run specifications for Example 2."""
+    """Run specifications for Example 2.
+
+    Parameters
+    ----------
+    cases : iterable of int
+        Cases of Example 2, each 1, 2 or 3 [-].
+    **options
+        Fields of :class:`RunSpec` shared by every run (``x_hat0_reading``, ``feedback``,
+        ``t_final``).
+    """
     return [RunSpec(2, check_example2_case(case), **options) for case in cases]
 
 
@@ -75,6 +107,17 @@ def _run(spec: RunSpec):
 
 def run_all(specs, out: str | Path, jobs: int = 1, log=sys.stderr) -> dict:
     """Run ``specs``, saving each result in ``out`` (``.npz`` and ``.csv``) as it arrives.
+
+    Parameters
+    ----------
+    specs : sequence of RunSpec
+        The runs.
+    out : str or pathlib.Path
+        Folder for the results.
+    jobs : int
+        Worker processes [count].
+    log : file-like
+        Where progress lines (and the summary) are printed.
 
     Returns
     -------
@@ -165,7 +208,24 @@ def write_figures_and_summary(results: dict, specs, out: str | Path) -> Path:
 
 
 def reproduce(out: str | Path, specs=None, jobs: int = 1, log=sys.stderr) -> dict:
-    """Run the specified runs (default: every run of both examples), figures and summary."""
+    """Run the specified runs (default: every run of both examples), figures and summary.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        Folder for the results, figures and summary.
+    specs : sequence of RunSpec, optional
+        The runs; by default every run of both examples.
+    jobs : int
+        Worker processes [count].
+    log : file-like
+        Where progress lines (and the summary) are printed.
+
+    Returns
+    -------
+    dict
+        Run name -> SimulationResult.
+    """
     specs = specs if specs is not None else example1_runs() + example2_runs()
     results = run_all(specs, out, jobs=jobs, log=log)
     summary = write_figures_and_summary(results, specs, out)

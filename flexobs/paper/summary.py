@@ -20,6 +20,17 @@ def fit_exponential_rate(t: np.ndarray, norm: np.ndarray, floor: float, t_start:
     The fit uses the samples after ``t_start`` [s] (past the fast initial transient) whose norm
     is above ``floor`` (below it the integrator's absolute tolerance dominates).
 
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Sample times [s].
+    norm : numpy.ndarray, shape (N,)
+        ‖x̃‖ at those times [rad, rad/s mixed].
+    floor : float
+        Smallest norm used [same units as ``norm``].
+    t_start : float
+        First time used [s].
+
     Returns
     -------
     float
@@ -36,7 +47,25 @@ def fit_exponential_rate(t: np.ndarray, norm: np.ndarray, floor: float, t_start:
 
 @dataclass(frozen=True)
 class RunSummary:
-    """Summary of one run: label, ‖x̃‖ at :data:`SUMMARY_TIMES`, rates and the final ratio."""
+    """Summary of one run: label, ‖x̃‖ at ``SUMMARY_TIMES`` (0, 1, 2, 5 and 10 s), rates and the
+    final ratio.
+
+    Attributes
+    ----------
+    label : str
+        The run's label.
+    norms : tuple of float
+        ‖x̃‖ at each of the summary times [rad, rad/s mixed].
+    rate, rate_link, rate_motor : float
+        Fitted decay rates of ‖x̃‖, of its link part (x̃1, x̃2) and of its motor part
+        (x̃3, x̃4) [1/s].
+    rate_joints : dict of int to float
+        Joint index -> fitted decay rate of its ‖w_k‖ [1/s].
+    final_over_initial : float
+        ‖x̃‖ at the end over ‖x̃‖ at t = 0 [-].
+    wall_time : float
+        Wall-clock time of the run [s].
+    """
 
     label: str
     norms: tuple
@@ -66,6 +95,15 @@ def summarise(result: SimulationResult, label: str, joints=()) -> RunSummary:
 
     Besides the rate of ‖x̃‖, the link part (x̃1, x̃2) and the motor part (x̃3, x̃4) get rates
     of their own: with H31 = 0 the motor part decays independently of P1 and H11.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run.
+    label : str
+        Its label in the table.
+    joints : iterable of int
+        Joint indices, 0-based, that get a rate of their own ‖w_k‖ [index].
     """
     norm = result.error_norm
     error = result.error
@@ -95,7 +133,13 @@ def summarise(result: SimulationResult, label: str, joints=()) -> RunSummary:
 
 
 def format_table(summaries) -> str:
-    """A Markdown table of run summaries."""
+    """A Markdown table of run summaries.
+
+    Parameters
+    ----------
+    summaries : iterable of RunSummary
+        One row each.
+    """
     header = (
         "| run | "
         + " | ".join(f"‖x̃‖ at {t:g} s" for t in SUMMARY_TIMES)
