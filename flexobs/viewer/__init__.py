@@ -1,6 +1,6 @@
 """Replay a simulation in meshcat: the true robot and the observer's estimate, side by side.
 
-The scene shows, over the time span of a :class:`~flexobs.io.results.SimulationResult`,
+The scene shows, over the time span of a :class:`flexobs.io.results.SimulationResult`,
 
 - the true robot at the link angles q1, solid, in one colour;
 - the estimate at x̂1 + qd (paper, (9)), a translucent ghost in another colour, drawn behind

@@ -1,4 +1,4 @@
-"""Making a replay: :func:`build_scene` builds a :class:`~.scene.ReplayScene` from a result,
+"""Making a replay: :func:`build_scene` builds a :class:`.scene.ReplayScene` from a result,
 and :func:`replay` builds it, writes its page and serves it in one call."""
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ def replay(
     Parameters
     ----------
     result : SimulationResult, str or pathlib.Path
-        The result, or a result file written by :meth:`SimulationResult.save`.
+        The result, or a result file written by :meth:`flexobs.SimulationResult.save`.
     robot : ElasticRobot, optional
         The robot simulated; by default it is rebuilt from the result's description
         (:func:`default_robot`).
@@ -67,7 +67,7 @@ def replay(
     Returns
     -------
     ReplayScene
-        With ``html_path`` and ``url`` set as applicable; call :meth:`ReplayScene.close` (or
+        With ``html_path`` and ``url`` set as applicable; call :meth:`flexobs.ReplayScene.close` (or
         use it as a context manager) to stop a server.
 
     Raises
@@ -105,7 +105,12 @@ def default_robot(result: SimulationResult) -> ElasticRobot:
 
     The description names the robot's source (bundled model, example-robot-data robot or URDF
     file) with its stiffness K and rotor inertias B3; see
-    :func:`flexobs.models.robot_from_description`.
+    :func:`flexobs.model.registry.robot_from_description`.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The simulation.
 
     Raises
     ------
@@ -152,7 +157,7 @@ def build_scene(
         The robot simulated; its ``fingerprint()`` must be the result's. By default it is
         rebuilt from the result's description (:func:`default_robot`).
     speed : float
-        Playback speed: 1 plays in real time, 0.1 ten times slower.
+        Playback speed: 1 plays in real time, 0.1 ten times slower [-].
     fps : float
         Animation frames per second of playback [1/s]; the result is interpolated at those
         instants.
@@ -163,21 +168,22 @@ def build_scene(
         example-robot-data are always searched.
     max_triangles : int or None
         Triangles kept per mesh: a mesh with more is simplified (quadric edge collapse), which
-        keeps the page of a mesh robot small; None draws every triangle. Default 3000.
+        keeps the page of a mesh robot small; None draws every triangle. Default 3000
+        [count].
     true_color, ghost_color, motor_color : int
-        Colours 0xRRGGBB of the true robot, the estimate and the true motor needles.
+        Colours of the true robot, the estimate and the true motor needles [0xRRGGBB].
     ghost_opacity : float
-        Opacity of the ghost, in (0, 1).
+        Opacity of the ghost, in (0, 1) [-].
     velocity_scale : float, optional
         Bar length per unit velocity [m per rad/s]; by default the fastest true joint gets a
         bar of a quarter of the robot's size.
     deflection_gain : float, optional
-        Magnification of q2 - q1 on the gauges; by default the largest deflection shows as
+        Magnification of q2 - q1 on the gauges [-]; by default the largest deflection shows as
         about 30 degrees.
     error_gain : float
         Draw the estimate with its errors magnified: the ghost at q1 + error_gain (x̂1 + qd - q1),
         its velocity bars and motor needles likewise. 1 (the default) draws the estimate
-        itself; the legend states any other value.
+        itself; the legend states any other value [-].
     time : float, optional
         Time of the pose shown before the animation plays [s]; default the first sample.
     autoplay : bool
@@ -187,7 +193,7 @@ def build_scene(
     legend : bool
         Show the legend.
     max_frames : int
-        Refuse animations with more frames than this.
+        Refuse animations with more frames than this [count].
 
     Raises
     ------

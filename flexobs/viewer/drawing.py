@@ -32,7 +32,15 @@ _COLOR_NAMES = {TRUE_COLOR: "orange", GHOST_COLOR: "blue", MOTOR_COLOR: "purple"
 
 
 class Materials:
-    """The meshcat materials of the true robot, the ghost, the motor needles and the dials."""
+    """The meshcat materials of the true robot, the ghost, the motor needles and the dials.
+
+    Parameters
+    ----------
+    true_color, ghost_color, motor_color : int
+        Colours of the true robot, the ghost and the motor needles [0xRRGGBB].
+    ghost_opacity : float
+        Opacity of the ghost, in (0, 1) [-].
+    """
 
     def __init__(self, true_color, ghost_color, ghost_opacity, motor_color) -> None:
         import meshcat.geometry as mg
@@ -55,7 +63,13 @@ class Materials:
 
 
 def color_word(color: int) -> str:
-    """The colour's name in the legend: orange, blue, purple, else its hex code."""
+    """The colour's name in the legend: orange, blue, purple, else its hex code.
+
+    Parameters
+    ----------
+    color : int
+        A colour [0xRRGGBB].
+    """
     return _COLOR_NAMES.get(color, f"#{color:06x}")
 
 
@@ -64,12 +78,30 @@ _TRACK_TYPES = {"position": "vector3", "scale": "vector3", "quaternion": "quater
 
 
 def node_name(name: str) -> str:
-    """A meshcat node name for a joint name (no slashes, never empty)."""
+    """A meshcat node name for a joint name (no slashes, never empty).
+
+    Parameters
+    ----------
+    name : str
+        A joint name.
+    """
     return name.replace("/", "_") or "joint"
 
 
 def draw_bodies(root, shapes, names: dict, materials) -> None:
-    """Every shape twice, solid and ghost, under the node of its joint; the base once."""
+    """Every shape twice, solid and ghost, under the node of its joint; the base once.
+
+    Parameters
+    ----------
+    root : meshcat.Visualizer
+        The scene's root node.
+    shapes : list of Shape
+        The geometry to draw.
+    names : dict of int to str
+        Pinocchio joint index -> node name of the joint.
+    materials : Materials
+        The materials of the two bodies.
+    """
     for index, shape in enumerate(shapes):
         if shape.joint == 0:
             bodies = [(root["base"], materials.solid)]  # fixed: drawn once, not animated
@@ -87,8 +119,23 @@ def draw_bodies(root, shapes, names: dict, materials) -> None:
 def pose_body(body, names: dict, prismatic, state, poses, velocity_scale, gain) -> None:
     """Static pose of one body: joint frames, velocity bars and motor needles.
 
-    ``state`` is (link angles, link velocities, motor angles) at one instant, each shape (1, n),
-    and ``poses`` (1, n, 4, 4) the joint frames in the world.
+    Parameters
+    ----------
+    body : meshcat.Visualizer
+        The node of the true robot or of the ghost.
+    names : dict of int to str
+        Pinocchio joint index -> node name of the joint.
+    prismatic : sequence of bool, length n
+        Whether each joint is prismatic.
+    state : tuple of numpy.ndarray
+        (link positions [rad], link velocities [rad/s], motor positions [rad]) at one instant,
+        each shape (1, n) ([m], [m/s] for prismatic joints).
+    poses : numpy.ndarray, shape (1, njoints - 1, 4, 4)
+        Joint frames in the world [m].
+    velocity_scale : float
+        Bar length per unit velocity [m per rad/s].
+    gain : float
+        Magnification of the deflection q2 - q1 on the motor needles [-].
     """
     for k, (j, name) in enumerate(names.items()):
         node = body[name]
@@ -104,6 +151,30 @@ def animate_body(
     """Animation tracks of one body: joint frames, velocity bars and motor needles.
 
     As :func:`pose_body`, with ``state`` and ``poses`` at every frame.
+
+    Parameters
+    ----------
+    animation : meshcat.animation.Animation
+        The animation the tracks are added to.
+    body : meshcat.Visualizer
+        The node of the true robot or of the ghost.
+    names : dict of int to str
+        Pinocchio joint index -> node name of the joint.
+    prismatic : sequence of bool, length n
+        Whether each joint is prismatic.
+    state : tuple of numpy.ndarray
+        (link positions [rad], link velocities [rad/s], motor positions [rad]), each shape
+        (F, n) for F frames ([m], [m/s] for prismatic joints).
+    poses : numpy.ndarray, shape (F, njoints - 1, 4, 4)
+        Joint frames in the world at each frame [m].
+    frames : numpy.ndarray, shape (F,)
+        Animation frame numbers [count].
+    fps : float
+        Animation frames per second of playback [1/s].
+    velocity_scale : float
+        Bar length per unit velocity [m per rad/s].
+    gain : float
+        Magnification of the deflection q2 - q1 on the motor needles [-].
     """
     for k, (j, name) in enumerate(names.items()):
         node = body[name]
@@ -133,7 +204,13 @@ def _add_track(animation, path, frames: np.ndarray, prop: str, values, fps: floa
 
 # --------------------------------------------------------- velocity bars and deflection gauges
 class Gauge:
-    """Sizes of the velocity bars and deflection gauges, from the robot's size [m]."""
+    """Sizes of the velocity bars and deflection gauges, from the robot's size [m].
+
+    Parameters
+    ----------
+    size : float
+        The robot's size [m].
+    """
 
     def __init__(self, size: float) -> None:
         self.core = 0.006 * size
@@ -145,7 +222,19 @@ class Gauge:
 
 
 def gauge_offsets(shapes, model: pin.Model, axes, size: float) -> list[float]:
-    """Distance along each joint axis at which its gauge clears the joint's own geometry [m]."""
+    """Distance along each joint axis at which its gauge clears the joint's own geometry [m].
+
+    Parameters
+    ----------
+    shapes : list of Shape
+        The drawn geometry.
+    model : pinocchio.Model
+        The robot's model.
+    axes : list of numpy.ndarray, each shape (3,)
+        Unit axis of every joint in its own frame [-].
+    size : float
+        The robot's size [m].
+    """
     offsets = []
     for j in range(1, model.njoints):
         axis = axes[j - 1]
@@ -161,7 +250,19 @@ def gauge_offsets(shapes, model: pin.Model, axes, size: float) -> list[float]:
 
 
 def gauge_frame(model: pin.Model, joint: int, axis: np.ndarray, offset: float) -> np.ndarray:
-    """Gauge frame in the joint frame: y along the axis, x towards the link's centre of mass."""
+    """Gauge frame in the joint frame: y along the axis, x towards the link's centre of mass.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        The robot's model.
+    joint : int
+        Pinocchio joint index [index].
+    axis : numpy.ndarray, shape (3,)
+        Unit joint axis in the joint frame [-].
+    offset : float
+        Distance of the gauge along the axis [m].
+    """
     lever = np.asarray(model.inertias[joint].lever)
     pointer = np.zeros(3)
     candidates = [
@@ -184,7 +285,21 @@ def gauge_frame(model: pin.Model, joint: int, axis: np.ndarray, offset: float) -
 
 
 def draw_gauges(root, frames: dict, names: dict, materials, gauge: Gauge) -> None:
-    """Velocity bar and motor needle on both bodies, dial and link needle on the true one."""
+    """Velocity bar and motor needle on both bodies, dial and link needle on the true one.
+
+    Parameters
+    ----------
+    root : meshcat.Visualizer
+        The scene's root node.
+    frames : dict of int to numpy.ndarray
+        Pinocchio joint index -> gauge frame (4, 4) in the joint frame [m].
+    names : dict of int to str
+        Pinocchio joint index -> node name of the joint.
+    materials : Materials
+        The materials of the two bodies.
+    gauge : Gauge
+        The gauges' sizes.
+    """
     import meshcat.geometry as mg
 
     for j, frame in frames.items():
@@ -235,13 +350,27 @@ def _bar_lengths(lengths: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------------- scales
 def default_velocity_scale(q1_dot: np.ndarray, size: float) -> float:
     """Bar length per unit velocity [m per rad/s]: the fastest true joint gets a quarter of the
-    robot's ``size`` [m], rounded to 1, 2 or 5 times a power of ten."""
+    robot's ``size`` [m], rounded to 1, 2 or 5 times a power of ten.
+
+    Parameters
+    ----------
+    q1_dot : numpy.ndarray, shape (F, n)
+        True link velocities along the replay [rad/s].
+    size : float
+        The robot's size [m].
+    """
     fastest = float(np.max(np.abs(q1_dot))) if q1_dot.size else 0.0
     return _nice(0.25 * size / fastest) if fastest > 1e-9 else 0.1 * size
 
 
 def default_deflection_gain(q1: np.ndarray, q2: np.ndarray) -> float:
-    """Magnification of q2 - q1 that shows the largest deflection as about 30 degrees."""
+    """Magnification of q2 - q1 that shows the largest deflection as about 30 degrees.
+
+    Parameters
+    ----------
+    q1, q2 : numpy.ndarray, shape (F, n)
+        Link and motor positions along the replay [rad].
+    """
     largest = float(np.max(np.abs(q1 - q2)))
     return max(1.0, nice_floor(math.radians(30.0) / largest)) if largest else 1.0
 
@@ -254,7 +383,13 @@ def _nice(value: float) -> float:
 
 
 def nice_floor(value: float) -> float:
-    """The largest of 1, 2, 5 times a power of ten that is at most ``value``."""
+    """The largest of 1, 2, 5 times a power of ten that is at most ``value``.
+
+    Parameters
+    ----------
+    value : float
+        A positive number, in any unit [any].
+    """
     exponent = math.floor(math.log10(value))
     for mantissa in (5.0, 2.0, 1.0):
         if mantissa * 10.0**exponent <= value * (1 + 1e-12):

@@ -29,32 +29,64 @@ Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.
 
 
 def translation(offset) -> np.ndarray:
-    """The (4, 4) transform that translates by ``offset``, shape (3,) [m]."""
+    """The (4, 4) transform that translates by ``offset``, shape (3,) [m].
+
+    Parameters
+    ----------
+    offset : array_like, shape (3,)
+        The translation [m].
+    """
     matrix = np.eye(4)
     matrix[:3, 3] = offset
     return matrix
 
 
 def rotation_y_to(direction: np.ndarray) -> np.ndarray:
-    """A rotation (3, 3) taking the y axis to the unit vector ``direction``."""
+    """A rotation (3, 3) taking the y axis to the unit vector ``direction``.
+
+    Parameters
+    ----------
+    direction : numpy.ndarray, shape (3,)
+        A unit vector [-].
+    """
     y = np.array([0.0, 1.0, 0.0])
     return pin.Quaternion.FromTwoVectors(y, direction).toRotationMatrix()
 
 
 def transform_points(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Points (P, 3) moved by the transform ``matrix`` (4, 4)."""
+    """Points (P, 3) moved by the transform ``matrix`` (4, 4).
+
+    Parameters
+    ----------
+    matrix : numpy.ndarray, shape (4, 4)
+        Homogeneous transform [m].
+    points : numpy.ndarray, shape (P, 3)
+        Points [m].
+    """
     return points @ matrix[:3, :3].T + matrix[:3, 3]
 
 
 def box_corners(low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """The 8 corners (8, 3) of the axis-aligned box from ``low`` to ``high``, shape (3,)."""
+    """The 8 corners (8, 3) of the axis-aligned box from ``low`` to ``high``, shape (3,).
+
+    Parameters
+    ----------
+    low, high : numpy.ndarray, shape (3,)
+        Opposite corners [m].
+    """
     return np.array(
         [[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])]
     )
 
 
 def quaternions(rotations: np.ndarray) -> np.ndarray:
-    """three.js quaternions (x, y, z, w), shape (F, 4), of rotation matrices (F, 3, 3)."""
+    """three.js quaternions (x, y, z, w), shape (F, 4), of rotation matrices (F, 3, 3).
+
+    Parameters
+    ----------
+    rotations : numpy.ndarray, shape (F, 3, 3)
+        Rotation matrices [-].
+    """
     from scipy.spatial.transform import Rotation
 
     return Rotation.from_matrix(rotations).as_quat()
@@ -62,7 +94,15 @@ def quaternions(rotations: np.ndarray) -> np.ndarray:
 
 # -------------------------------------------------------------------------------- joint frames
 def joint_axes(model: pin.Model, data: pin.Data) -> tuple[list[np.ndarray], list[bool]]:
-    """Unit axis of every joint in its own frame, and whether it is prismatic."""
+    """Unit axis of every joint in its own frame, and whether it is prismatic.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        The robot's model.
+    data : pinocchio.Data
+        Its data.
+    """
     pin.forwardKinematics(model, data, pin.neutral(model))
     axes, prismatic = [], []
     for j in range(1, model.njoints):
@@ -76,7 +116,17 @@ def joint_axes(model: pin.Model, data: pin.Data) -> tuple[list[np.ndarray], list
 
 
 def joint_poses(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
-    """Placement of every joint frame in the world for each row of q, shape (F, njoints-1, 4, 4)."""
+    """Placement of every joint frame in the world for each row of q, shape (F, njoints-1, 4, 4).
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        The robot's model.
+    data : pinocchio.Data
+        Its data.
+    q : numpy.ndarray, shape (F, n)
+        Link positions [rad] ([m] for prismatic joints).
+    """
     poses = np.empty((q.shape[0], model.njoints - 1, 4, 4))
     for f, configuration in enumerate(q):
         pin.forwardKinematics(model, data, configuration)
@@ -86,7 +136,15 @@ def joint_poses(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
 
 
 def child_offsets(model: pin.Model, joint: int) -> list[np.ndarray]:
-    """Positions (3,) of the joint's child joints in its frame [m]."""
+    """Positions (3,) of the joint's child joints in its frame [m].
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        The robot's model.
+    joint : int
+        Pinocchio joint index [index].
+    """
     return [
         np.asarray(model.jointPlacements[c].translation)
         for c in range(1, model.njoints)
@@ -97,7 +155,19 @@ def child_offsets(model: pin.Model, joint: int) -> list[np.ndarray]:
 # -------------------------------------------------------------------------------------- shapes
 @dataclass
 class Shape:
-    """One piece of drawn geometry, fixed to a joint frame."""
+    """One piece of drawn geometry, fixed to a joint frame.
+
+    Attributes
+    ----------
+    joint : int
+        Pinocchio joint index, 0 for the fixed base [index].
+    placement : numpy.ndarray, shape (4, 4)
+        Placement in the joint frame, meshcat's intrinsic rotation included [m].
+    geometry : meshcat.geometry.Geometry
+        A meshcat geometry.
+    corners : numpy.ndarray, shape (8, 3)
+        Corners of its bounding box in the joint frame [m].
+    """
 
     joint: int  # Pinocchio joint index, 0 for the fixed base
     placement: np.ndarray  # (4, 4) in the joint frame, meshcat's intrinsic rotation included
@@ -111,6 +181,17 @@ def load_shapes(
     """The URDF's visual or collision geometry, or nothing if the robot has no URDF.
 
     Meshes keep at most ``max_triangles`` triangles each (None: all of them).
+
+    Parameters
+    ----------
+    robot : ElasticRobot
+        The robot.
+    kind : {"visual", "collision"}
+        Which URDF geometry.
+    package_dirs : sequence of path
+        Extra folders to resolve ``package://`` mesh paths in.
+    max_triangles : int or None
+        Triangle budget per mesh [count].
     """
     if robot.urdf_path is None:
         return []
@@ -242,7 +323,17 @@ class _IndexedMesh:
 
 
 def fallback_shapes(model: pin.Model, data: pin.Data, joints: list[int]) -> list[Shape]:
-    """A sphere at each joint, rods to its child joints (at a tip: to twice its centre of mass)."""
+    """A sphere at each joint, rods to its child joints (at a tip: to twice its centre of mass).
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        The robot's model.
+    data : pinocchio.Data
+        Its data.
+    joints : list of int
+        Pinocchio joint indices to draw [index].
+    """
     if not joints:
         return []
     import meshcat.geometry as mg

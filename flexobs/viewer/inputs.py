@@ -28,7 +28,27 @@ def check_options(
     colors,
     max_triangles,
 ) -> None:
-    """Raise ReplayError naming the first option of :func:`build_scene` out of range."""
+    """Raise ReplayError naming the first option of :func:`flexobs.build_scene` out of range.
+
+    Parameters
+    ----------
+    speed : float
+        Playback speed [-], > 0.
+    fps : float
+        Animation frames per second [1/s], in (0, 240].
+    opacity : float
+        Opacity of the ghost [-], in (0, 1).
+    geometry : str
+        "visual" or "collision".
+    velocity_scale : float or None
+        Bar length per unit velocity [m per rad/s], > 0.
+    deflection_gain, error_gain : float or None
+        Magnifications [-], > 0.
+    colors : tuple of int
+        Colours of the true robot and of the ghost, which must differ [0xRRGGBB].
+    max_triangles : int or None
+        Triangle budget per mesh [count], at least 4.
+    """
     for name, value in (("speed", speed), ("fps", fps)):
         as_number(value, name, positive=True, error=ReplayError)
     if fps > 240:
@@ -61,6 +81,13 @@ def check_result(result: SimulationResult, robot: ElasticRobot) -> None:
     """Raise ResultFileError unless ``result`` was computed for ``robot``, with its shapes.
 
     A ``robot`` that is not an ElasticRobot is a ReplayError.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The simulation.
+    robot : ElasticRobot
+        The robot to draw it on.
     """
     if not isinstance(result, SimulationResult):
         raise ResultFileError(f"expected a SimulationResult, got {type(result).__name__}")
@@ -90,7 +117,13 @@ def check_result(result: SimulationResult, robot: ElasticRobot) -> None:
 
 # --------------------------------------------------------------- the result at the frame times
 def finite_samples(result: SimulationResult) -> int:
-    """Number of leading samples without NaN or inf (a diverged run ends early)."""
+    """Number of leading samples without NaN or inf (a diverged run ends early).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The simulation.
+    """
     count = len(result.t)
     columns = [
         result.t.reshape(count, 1),
@@ -109,7 +142,17 @@ def finite_samples(result: SimulationResult) -> int:
 
 
 def frame_numbers(duration: float, speed: float, fps: float) -> np.ndarray:
-    """Frame numbers covering ``duration`` [s] of simulated time, the last exactly at its end."""
+    """Frame numbers covering ``duration`` [s] of simulated time, the last exactly at its end.
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time to cover [s].
+    speed : float
+        Playback speed [-].
+    fps : float
+        Animation frames per second of playback [1/s].
+    """
     last = duration / speed * fps
     frames = np.arange(math.floor(last + 1e-9) + 1, dtype=float)
     if last - frames[-1] > 1e-6:
@@ -122,6 +165,17 @@ class Trajectory:
 
     The estimate is drawn with its errors magnified by ``error_gain``: q1 + error_gain (x̂1 + qd
     - q1), and likewise for the link velocity and the motor angle.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The simulation.
+    samples : int
+        Leading samples of ``result`` used (those that are finite) [count].
+    times : numpy.ndarray, shape (F,)
+        Times to interpolate at [s].
+    error_gain : float
+        Magnification of the estimation errors [-].
     """
 
     def __init__(
@@ -143,7 +197,13 @@ class Trajectory:
         self.q2_hat = self.q2 + error_gain * (at(result.q2_hat) - self.q2)
 
     def of(self, estimate: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Link angles, link velocities and motor angles, true or estimated."""
+        """Link angles, link velocities and motor angles, true or estimated.
+
+        Parameters
+        ----------
+        estimate : bool
+            The estimate (magnified by ``error_gain``) rather than the true values.
+        """
         if estimate:
             return self.q1_hat, self.q1_dot_hat, self.q2_hat
         return self.q1, self.q1_dot, self.q2

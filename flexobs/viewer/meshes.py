@@ -21,7 +21,15 @@ __all__ = ["package_folders", "check_meshes", "simplify_triangles", "DEFAULT_MAX
 
 
 def package_folders(urdf: Path, extra) -> list[Path]:
-    """Folders for ``package://NAME/...``: the given ones, the URDF's, example-robot-data's."""
+    """Folders for ``package://NAME/...``: the given ones, the URDF's, example-robot-data's.
+
+    Parameters
+    ----------
+    urdf : pathlib.Path
+        The URDF file.
+    extra : sequence of path
+        Folders given by the user, searched first.
+    """
     folders = [Path(f) for f in extra]
     folders += list(urdf.resolve().parents)[:3]
     with contextlib.suppress(FlexobsError):
@@ -115,10 +123,10 @@ def simplify_triangles(
     vertices : numpy.ndarray
         Vertex positions, shape (V, 3) [m].
     faces : numpy.ndarray
-        Vertex indices of the triangles, shape (T, 3).
+        Vertex indices of the triangles, shape (T, 3) [index].
     max_triangles : int or None
-        Triangle budget; a mesh above it is decimated by quadric edge collapse. None keeps
-        every triangle (duplicate vertices are still merged).
+        Triangle budget [count]; a mesh above it is decimated by quadric edge collapse. None
+        keeps every triangle (duplicate vertices are still merged).
 
     Returns
     -------

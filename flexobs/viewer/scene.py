@@ -44,6 +44,13 @@ class RecordingWindow:
         self.commands: list = []
 
     def send(self, command) -> None:
+        """Record ``command``.
+
+        Parameters
+        ----------
+        command : meshcat command
+            What a visualizer sends to its window.
+        """
         self.commands.append(command)
 
 
@@ -88,7 +95,7 @@ class _OfflineWindow:
 
 
 class ReplayScene:
-    """A replay built by :func:`~flexobs.build_scene`: meshcat commands, ready to serve or save.
+    """A replay built by :func:`flexobs.build_scene`: meshcat commands, ready to serve or save.
 
     Attributes
     ----------
@@ -97,7 +104,7 @@ class ReplayScene:
     time_span : tuple of float
         First and last time of the result shown [s].
     speed : float
-        Playback speed, 1 for real time, 0.25 for four times slower.
+        Playback speed, 1 for real time, 0.25 for four times slower [-].
     fps : float
         Animation frames per second of playback [1/s].
     n_frames : int
@@ -105,13 +112,20 @@ class ReplayScene:
     velocity_scale : float
         Bar length per unit joint velocity [m per rad/s] (or [s] for prismatic joints).
     deflection_gain : float
-        Magnification of the deflection q2 - q1 on the gauges.
+        Magnification of the deflection q2 - q1 on the gauges [-].
     html_path : pathlib.Path or None
         Where :meth:`write_html` last wrote the page.
     url : str or None
         The meshcat server's address once :meth:`serve` has run.
     visualizer : meshcat.Visualizer or None
         The live visualizer once :meth:`serve` has run.
+
+    Parameters
+    ----------
+    commands : list
+        The meshcat commands that draw the scene and its animation.
+    **info
+        The attributes above from ``robot_name`` to ``deflection_gain``, by name.
     """
 
     def __init__(self, commands: list, **info) -> None:
@@ -149,6 +163,11 @@ class ReplayScene:
     def write_html(self, path: str | Path) -> Path:
         """Write :meth:`static_html` to ``path`` (folders created); returns the path.
 
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The HTML file to write.
+
         Raises
         ------
         ReplayOutputError
@@ -170,7 +189,13 @@ class ReplayScene:
 
     # -------------------------------------------------------------- live server
     def send(self, visualizer) -> None:
-        """Send the scene to a meshcat visualizer (for instance one already open in a notebook)."""
+        """Send the scene to a meshcat visualizer (for instance one already open in a notebook).
+
+        Parameters
+        ----------
+        visualizer : meshcat.Visualizer
+            The visualizer.
+        """
         for command in self._commands:
             visualizer.window.send(command)
 
@@ -179,6 +204,11 @@ class ReplayScene:
 
         No browser is opened. The server runs until :meth:`close` (or the end of the Python
         process).
+
+        Parameters
+        ----------
+        quiet : bool
+            Do not print the URL.
 
         Raises
         ------
@@ -250,6 +280,11 @@ def wait_for_servers(scenes) -> None:
     """Block until every server the scenes started has stopped, or Ctrl-C (or SIGTERM).
 
     The servers keep running; stop them with :meth:`ReplayScene.close`.
+
+    Parameters
+    ----------
+    scenes : iterable of ReplayScene
+        Scenes whose servers were started by :meth:`ReplayScene.serve`.
     """
     processes = [
         process

@@ -24,7 +24,12 @@ def motion_points(shapes, poses: np.ndarray) -> np.ndarray:
     """Points (P, 3) [m] in the world that the true robot reaches over the animation: its joint
     origins and the corners of its shapes' bounding boxes.
 
-    ``poses`` (F, n, 4, 4) are the joint frames at every frame; at most 40 of them are sampled.
+    Parameters
+    ----------
+    shapes : list of Shape
+        The drawn geometry.
+    poses : numpy.ndarray, shape (F, n, 4, 4)
+        The joint frames at every frame [m]; at most 40 of them are sampled.
     """
     picks = np.unique(np.linspace(0, poses.shape[0] - 1, min(40, poses.shape[0])).astype(int))
     points = [poses[picks, :, :3, 3].reshape(-1, 3)]
@@ -43,7 +48,16 @@ def motion_points(shapes, poses: np.ndarray) -> np.ndarray:
 def set_stage(vis, points: np.ndarray, poses: np.ndarray, size: float) -> None:
     """Light background, a floor under the robot, and a camera that frames the motion.
 
-    ``points`` (P, 3) are those of :func:`motion_points` [m], ``poses`` the joint frames.
+    Parameters
+    ----------
+    vis : meshcat.Visualizer
+        The scene's root.
+    points : numpy.ndarray, shape (P, 3)
+        The points of :func:`motion_points` [m].
+    poses : numpy.ndarray, shape (F, n, 4, 4)
+        The joint frames at every frame [m].
+    size : float
+        The robot's size [m].
     """
     import meshcat.geometry as mg
 
@@ -137,13 +151,13 @@ def add_legend(
     span : tuple of float
         First and last time shown [s].
     speed : float
-        Playback speed.
+        Playback speed [-].
     velocity_scale : float
         Bar length per unit velocity [m per rad/s].
     gain, error_gain : float
-        Magnification of the deflection q2 - q1, and of the estimation errors.
+        Magnification of the deflection q2 - q1, and of the estimation errors [-].
     colors : tuple of int
-        Colours 0xRRGGBB of the true robot, the estimate and the true motor needles.
+        Colours of the true robot, the estimate and the true motor needles [0xRRGGBB].
     has_prismatic : bool
         Whether some joint is prismatic (its velocities are in m/s).
     """
