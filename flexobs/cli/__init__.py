@@ -4,7 +4,7 @@ Subcommands: ``info`` and ``robots`` (:mod:`.robots`), ``simulate`` (:mod:`.simu
 ``replay`` (:mod:`.replay`), and the paper's ``example1``, ``example2`` and ``reproduce``
 (:mod:`.examples`); the options they share are in :mod:`.options`.
 
-Every subcommand turns a :class:`~flexobs.FlexobsError`, and any file it cannot read or write,
+Every subcommand turns a :class:`flexobs.FlexobsError`, and any file it cannot read or write,
 into one line on stderr and exit code 2; malformed options (not a number, not finite, out of
 range) are refused the same way while the arguments are parsed, before any work is done.
 """
@@ -59,7 +59,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit code."""
+    """Run the command line; returns the exit code.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after ``flexobs``; by default ``sys.argv[1:]``.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "handler", None) is None:

@@ -96,7 +96,13 @@ def _run_reproduce(args: argparse.Namespace) -> int:
 
 
 def add_example_parsers(subparsers) -> None:
-    """Register ``example1``, ``example2`` and ``reproduce``."""
+    """Register ``example1``, ``example2`` and ``reproduce``.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``flexobs`` command's subcommands.
+    """
     example1 = subparsers.add_parser(
         "example1",
         help="Example 1: the elastic pendulum, Fig. 1",

@@ -47,17 +47,35 @@ def _number(text: str, positive: bool) -> float:
 
 
 def positive_number(text: str) -> float:
-    """argparse type: a finite number > 0 (refuses 'abc', nan, inf, 0, -1)."""
+    """argparse type: a finite number > 0 (refuses 'abc', nan, inf, 0, -1).
+
+    Parameters
+    ----------
+    text : str
+        The option's value as typed.
+    """
     return _number(text, positive=True)
 
 
 def finite_number(text: str) -> float:
-    """argparse type: a finite number of either sign (refuses 'abc', nan, inf)."""
+    """argparse type: a finite number of either sign (refuses 'abc', nan, inf).
+
+    Parameters
+    ----------
+    text : str
+        The option's value as typed.
+    """
     return _number(text, positive=False)
 
 
 def non_negative_number(text: str) -> float:
-    """argparse type: a finite number >= 0 (refuses 'abc', nan, inf, -1)."""
+    """argparse type: a finite number >= 0 (refuses 'abc', nan, inf, -1).
+
+    Parameters
+    ----------
+    text : str
+        The option's value as typed.
+    """
     value = _number(text, positive=False)
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
@@ -65,7 +83,13 @@ def non_negative_number(text: str) -> float:
 
 
 def non_negative_integer(text: str) -> int:
-    """argparse type: a whole number >= 0 (a seed, a count that may be zero)."""
+    """argparse type: a whole number >= 0 (a seed, a count that may be zero).
+
+    Parameters
+    ----------
+    text : str
+        The option's value as typed.
+    """
     try:
         value = int(text)
     except ValueError:
@@ -76,7 +100,13 @@ def non_negative_integer(text: str) -> int:
 
 
 def positive_integer(text: str) -> int:
-    """argparse type: an integer >= 1."""
+    """argparse type: an integer >= 1.
+
+    Parameters
+    ----------
+    text : str
+        The option's value as typed.
+    """
     try:
         value = int(text)
     except ValueError:
@@ -102,6 +132,13 @@ def add_robot_options(parser, *, positional: bool) -> None:
     ``--stiffness`` and ``--rotor-inertia`` take one value for every joint or one per joint in
     joint order; ``--elastic-params`` takes an elastic-parameters TOML file. Explicit values
     override the file's.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+    positional : bool
+        The robot as a positional ``ROBOT`` rather than ``--robot``.
     """
     robot_help = (
         "a robot name (the bundled elastic_pendulum and puma560, or an example-robot-data "
@@ -152,12 +189,26 @@ def _per_joint(values):
 
 
 def elastic_overrides(args: argparse.Namespace) -> tuple:
-    """(stiffness, rotor_inertia) given on the command line, each None when not given."""
+    """(stiffness, rotor_inertia) given on the command line, each None when not given.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    """
     return _per_joint(args.stiffness), _per_joint(args.rotor_inertia)
 
 
 def robot_from_options(args: argparse.Namespace, name: str):
-    """The robot ``name`` (registry name or URDF) with the elastic options of ``args``."""
+    """The robot ``name`` (registry name or URDF) with the elastic options of ``args``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    name : str
+        A registry name or a URDF path.
+    """
     from ..model.registry import load
 
     stiffness, rotor_inertia = elastic_overrides(args)
@@ -187,6 +238,13 @@ def _check_creatable(path: Path, option: str) -> None:
 def check_output_file(path: str | Path, option: str) -> Path:
     """Check, before any work, that a file can be written at ``path``; nothing is made.
 
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file to be written.
+    option : str
+        The option that gave it, for the error message.
+
     Raises
     ------
     ArgumentError
@@ -205,6 +263,13 @@ def check_output_file(path: str | Path, option: str) -> Path:
 
 def check_output_folder(path: str | Path, option: str) -> Path:
     """Check, before any work, that a folder can be made (or written) at ``path``.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The folder to be written.
+    option : str
+        The option that gave it, for the error message.
 
     Raises
     ------

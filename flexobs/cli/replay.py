@@ -67,6 +67,11 @@ def add_replay_options(parser: argparse.ArgumentParser) -> None:
 
     Its handler then calls :func:`replay_results` with its results when ``args.replay`` or
     ``args.html`` is set.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
     """
     group = parser.add_argument_group("replay in meshcat")
     group.add_argument(
@@ -79,7 +84,13 @@ def add_replay_options(parser: argparse.ArgumentParser) -> None:
 
 
 def add_replay_parser(subparsers) -> argparse.ArgumentParser:
-    """Register the ``replay`` subcommand."""
+    """Register the ``replay`` subcommand.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``flexobs`` command's subcommands.
+    """
     parser = subparsers.add_parser(
         "replay",
         help="replay a saved result in meshcat: true robot, estimate, velocities, deflections",
@@ -109,6 +120,11 @@ def run_replay(args: argparse.Namespace) -> int:
     stiffness and rotor inertia come from ``--stiffness`` / ``--rotor-inertia``, else from
     ``--elastic-params``, else from the result (when the named robot has as many joints),
     else from the ``<stem>.elastic.toml`` beside its URDF.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
     """
     if args.html is not None:
         check_output_file(args.html, "--html")

@@ -11,7 +11,13 @@ __all__ = ["add_info_parser", "add_robots_parser"]
 
 
 def add_info_parser(subparsers) -> argparse.ArgumentParser:
-    """Register the ``info`` subcommand."""
+    """Register the ``info`` subcommand.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``flexobs`` command's subcommands.
+    """
     parser = subparsers.add_parser(
         "info",
         help="print the joints, limits, stiffness and rotor inertia of a robot",
@@ -71,7 +77,13 @@ def _links_only(name: str) -> str | None:
 
 
 def add_robots_parser(subparsers) -> argparse.ArgumentParser:
-    """Register the ``robots`` subcommand."""
+    """Register the ``robots`` subcommand.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``flexobs`` command's subcommands.
+    """
     parser = subparsers.add_parser(
         "robots",
         help="list the robot names flexobs knows",

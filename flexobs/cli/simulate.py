@@ -20,7 +20,7 @@ what it leaves out takes the value of the paper's choice (25)::
     H32 = [[2.0, 0.1], [0.1, 1.0]]   # [1/s] (for a robot of two joints)
 
 With ``--sensors FILE.toml --log LOG`` the command records the run as a real robot would log it
-instead (:func:`~flexobs.simulation.sampled.record`): a sampled-data loop at the sensors' rate,
+instead (:func:`flexobs.simulation.sampled.record`): a sampled-data loop at the sensors' rate,
 the tracking controller fed the true state at each sample and its torque held until the next,
 the positions read through the sensor model (:mod:`flexobs.sensors`); it writes the log (CSV, or
 a ROS 2 bag) and, with ``--truth TRUTH.csv``, the true states in the estimate CSV format. No
@@ -67,7 +67,12 @@ DEFAULT_AMPLITUDE = 0.5
 
 
 def read_gains_file(path: str | Path):
-    """The :class:`~flexobs.ObserverGains` of a gains file (module docstring).
+    """The :class:`flexobs.ObserverGains` of a gains file (module docstring).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The gains TOML file.
 
     Raises
     ------
@@ -99,7 +104,13 @@ def read_gains_file(path: str | Path):
 
 
 def add_simulate_parser(subparsers) -> argparse.ArgumentParser:
-    """Register the ``simulate`` subcommand."""
+    """Register the ``simulate`` subcommand.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``flexobs`` command's subcommands.
+    """
     parser = subparsers.add_parser(
         "simulate",
         help="run the observer on a robot of your choice and save the result file",
@@ -194,7 +205,13 @@ def add_simulate_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def add_sensor_options(parser: argparse.ArgumentParser) -> None:
-    """Add ``--sensors``, ``--log``, ``--log-format`` and ``--truth``: record through sensors."""
+    """Add ``--sensors``, ``--log``, ``--log-format`` and ``--truth``: record through sensors.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+    """
     group = parser.add_argument_group(
         "record through sensors",
         "With --sensors, record a sampled-data run (controller fed the true state at each "
@@ -232,6 +249,13 @@ def check_sensor_options(args: argparse.Namespace, refused: dict | None = None):
     ``refused`` maps option names to their values that make no sense with ``--sensors`` (given
     when not None or True). Everything is checked before any work is done.
 
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    refused : dict of str to object, optional
+        Option name -> its value.
+
     Returns
     -------
     (Sensors, pathlib.Path, str, pathlib.Path or None) or None
@@ -267,9 +291,24 @@ def check_sensor_options(args: argparse.Namespace, refused: dict | None = None):
 
 
 def record_to_log(checked, robot, controller, reference, x0, t_final: float) -> int:
-    """Record a run (:func:`~flexobs.simulation.sampled.record`) and write its log and truth.
+    """Record a run (:func:`flexobs.simulation.sampled.record`) and write its log and truth.
 
-    ``checked`` is what :func:`check_sensor_options` returned. Prints one line; returns 0.
+    Prints one line; returns 0.
+
+    Parameters
+    ----------
+    checked : tuple
+        What :func:`check_sensor_options` returned.
+    robot : ElasticRobot
+        The plant.
+    controller : Controller
+        The controller, fed the true state at each sample.
+    reference : Reference
+        The link reference, written to the log.
+    x0 : numpy.ndarray, shape (4, n)
+        Absolute initial state (q1, q1', q2, q2') [rad, rad/s, rad, rad/s].
+    t_final : float
+        Span [s].
     """
     from ..simulation.sampled import record
 
