@@ -179,8 +179,9 @@ class SweepContext:
             + np.einsum("si,ij,sj->s", w[:, 3], m.P4, w[:, 3])
         )
 
-    def run(self, index: int) -> dict:
-        """Integrate run ``index`` of the plan and classify it; a JSON-serialisable record."""
+    def trajectory(self, index: int) -> tuple:
+        """Integrate run ``index``: (observer, w̃ at the samples reached (count, 4 n), V0 there
+        (count,), solve_ivp status, message, evaluations)."""
         plan = self.plan
         n = self.n
         k1, radius, direction = plan.run(index)
@@ -229,13 +230,19 @@ class SweepContext:
             status_code, message, nfev = -1, f"integrator error: {exc}", 0
             offsets = np.empty((0, 4 * n))
         count = len(offsets)
+        errors = self.errors(observer, offsets, count) if count else np.empty((0, 4 * n))
+        v0 = self.lyapunov(observer, errors) if count else np.empty(0)
+        return observer, errors, v0, status_code, message, nfev
+
+    def run(self, index: int) -> dict:
+        """Integrate run ``index`` of the plan and classify it; a JSON-serialisable record."""
+        k1, radius, direction = self.plan.run(index)
+        _, errors, v0, status_code, message, nfev = self.trajectory(index)
         record = {"run": int(index), "k1": float(k1), "radius": float(radius)}
         record["direction"] = int(direction)
         record["method"] = METHOD
         record["evaluations"] = int(nfev)
-        errors = self.errors(observer, offsets, count) if count else np.empty((0, 4 * n))
-        v0 = self.lyapunov(observer, errors) if count else np.empty(0)
-        record.update(classify(plan, self.times, errors, v0, status_code, message))
+        record.update(classify(self.plan, self.times, errors, v0, status_code, message))
         return record
 
 

@@ -1,0 +1,253 @@
+"""Tests of flexobs.sweep: plan, observer-only runs, classification, records, resume, executors."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from flexobs.errors import ArgumentError, ResultFileError
+from flexobs.paper.examples import example1_setup, example2_setup
+from flexobs.simulation.closed_loop import simulate
+from flexobs.sweep import SweepPlan, format_table, read_sweep, run_sweep, summarise, write_summary
+from flexobs.sweep import executors as executors_module
+from flexobs.sweep.engine import classify, context_for
+from flexobs.sweep.executors import connect
+
+# A small pendulum sweep: 2 k1 x 3 radii x 2 directions = 12 runs of 1 s, about 0.05 s each.
+SMALL = SweepPlan("pendulum", k1=[30.0, 100.0], radii=[0.1, 1.0, 10.0], directions=2,
+                  t_final=1.0, samples=51)  # fmt: skip
+
+
+def _strip(records: dict) -> dict:
+    return {i: records[i] for i in sorted(records)}
+
+
+# ---------------------------------------------------------------------------------------- plan
+def test_plan_indexing_and_validation():
+    plan = SweepPlan("pendulum", k1=[100.0, 10.0], radii=[1.0, 0.1], directions=3)
+    assert plan.k1 == (10.0, 100.0) and plan.radii == (0.1, 1.0)  # sorted
+    assert plan.size == 12
+    assert plan.run(0) == (10.0, 0.1, 0)
+    assert plan.run(4) == (10.0, 1.0, 1)
+    assert plan.run(11) == (100.0, 1.0, 2)
+    chunks = plan.chunks(range(12), 4)
+    assert all(len({plan.run(i)[0] for i in chunk}) == 1 for chunk in chunks)  # one k1 each
+    assert sorted(i for c in chunks for i in c) == list(range(12))
+    directions = plan.direction_vectors(4)
+    np.testing.assert_allclose(np.linalg.norm(directions, axis=1), 1.0, rtol=1e-14)
+    assert SweepPlan.from_description(plan.describe()) == plan
+    with pytest.raises(ArgumentError, match=r"k1 must be positive and finite \[1/s\], got 0.0"):
+        SweepPlan("pendulum", k1=[0.0], radii=[1.0])
+    with pytest.raises(ArgumentError, match="radius must be positive and finite, got -1.0"):
+        SweepPlan("pendulum", k1=[1.0], radii=[-1.0])
+    with pytest.raises(ArgumentError, match="robot must be one of"):
+        SweepPlan("ur5", k1=[1.0], radii=[1.0])
+
+
+def test_plan_differences_name_the_field():
+    other = SweepPlan("pendulum", k1=[30.0, 300.0], radii=SMALL.radii, directions=2,
+                      t_final=1.0, samples=51)  # fmt: skip
+    (difference,) = other.differences(SMALL.describe())
+    assert difference == "k1 list differs: file has [30.0, 100.0], asked [30.0, 300.0]"
+
+
+# ------------------------------------------------------------------ observer-only integration
+@pytest.mark.parametrize("robot", ["pendulum", "puma560"])
+def test_observer_only_run_matches_simulate(robot):
+    """The error of a sweep run against simulate()'s observer on the same start."""
+    plan = SweepPlan(robot, k1=[100.0], radii=[0.5], directions=1, t_final=1.0, samples=11)
+    context = context_for(plan)
+    observer, errors, v0, status, _, _ = context.trajectory(0)
+    assert status == 0
+    if robot == "pendulum":
+        _, _, controller, x0, _ = example1_setup(1.0)
+    else:
+        _, _, controller, x0, _ = example2_setup(1)
+    n = context.n
+    w0 = 0.5 * context.directions[0]
+    reference0 = observer.reference.evaluate(0.0)
+    x_error0 = np.asarray(x0, float).reshape(4, n).copy()
+    x_error0[0] -= reference0[0]
+    x_error0[1] -= reference0[1]
+    x_hat0 = x_error0 - w0.reshape(4, n)  # (6): x̂ = x - w̃
+    x_hat0[0] += reference0[0]
+    x_hat0[1] += reference0[1]
+    result = simulate(observer, controller, 1.0, x0, x_hat0, feedback="state", rtol=1e-11,
+                      atol=1e-13, sample_time=0.1)  # fmt: skip
+    expected = (result.x - result.x_hat).reshape(len(result.t), -1)
+    np.testing.assert_allclose(errors[0], w0, atol=1e-12)  # the start is exact
+    # The sweep runs at rtol 1e-8, atol 1e-10, simulate at 1e-11: agreement to 1e-6 of the
+    # initial error size (observed: a few 1e-9).
+    np.testing.assert_allclose(errors, expected, rtol=0, atol=1e-6 * 0.5)
+    assert np.all(np.diff(v0) <= 1e-9 * v0[0])  # V0 (13) never increases here (Theorem 1)
+
+
+# ------------------------------------------------------------------------------ classification
+def test_classification_converged_diverged_unconverged():
+    converged = context_for(SMALL).run(SMALL.size - 1)  # k1 = 100, radius 10: linear error
+    assert converged["status"] == "converged" and converged["converged"]
+    assert 0 < converged["t_converge"] <= 1.0
+    # The slowest error mode of Example 1's gains is about -1.03 1/s (λ² + 101 λ + 102.5 = 0
+    # for x̃1, x̃2; -1.11 for x̃3, x̃4): the fitted rate of √V0 lies near them.
+    assert 0.9 < converged["rate"] < 1.3
+
+    # PUMA 560, k1 = 10, a large error: the Coriolis term of x̃2 wins and the run escapes.
+    plan = SweepPlan("puma560", k1=[10.0], radii=[100.0], directions=1, t_final=2.0)
+    diverged = context_for(plan).run(0)
+    assert diverged["status"] == "diverged" and not diverged["converged"]
+    assert diverged["t_stop"] < 2.0
+
+    # 0.2 s is too short for V0 to fall tenfold at rates near 1 1/s.
+    short = SweepPlan("pendulum", k1=[100.0], radii=[1.0], directions=1, t_final=0.2)
+    assert context_for(short).run(0)["status"] == "unconverged"
+
+
+def test_classify_rules():
+    plan = SweepPlan("pendulum", k1=[1.0], radii=[1.0], converge_fraction=0.1)
+    times = np.linspace(0.0, 1.0, 5)
+    errors = np.ones((5, 4))
+    dips_then_rises = np.array([1.0, 0.05, 0.05, 0.2, 0.05])  # must *stay* below 0.1
+    out = classify(plan, times, errors, dips_then_rises, 0, "")
+    assert out["status"] == "converged" and out["t_converge"] == 1.0
+    out = classify(plan, times, errors, np.array([1.0, 0.5, 0.3, 0.2, 0.15]), 0, "")
+    assert out["status"] == "unconverged"
+    bad = errors.copy()
+    bad[2] = np.nan
+    assert classify(plan, times, bad, np.ones(5), 0, "")["status"] == "diverged"
+    assert classify(plan, times[:3], errors[:3], np.ones(3), -1, "x")["status"] == "failed"
+
+
+# ---------------------------------------------------------------------- records and resume
+def test_sweep_file_resume_gives_the_same_records(tmp_path, monkeypatch):
+    whole = run_sweep(SMALL, tmp_path / "whole.jsonl", workers=1, certificates=False)
+    assert len(whole.records) == SMALL.size
+    header, records = read_sweep(tmp_path / "whole.jsonl")
+    assert header["plan"] == SMALL.describe() and _strip(records) == _strip(whole.records)
+
+    # Interrupt after the first chunk: what was finished is on disk.
+    real = executors_module.run_in_process
+
+    def interrupted(plan, chunks):
+        for i, batch in enumerate(real(plan, chunks)):
+            if i == 1:
+                raise KeyboardInterrupt
+            yield batch
+
+    monkeypatch.setattr("flexobs.sweep.executors.run_in_process", interrupted)
+    path = tmp_path / "cut.jsonl"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(SMALL, path, workers=1, certificates=False)
+    _, partial = read_sweep(path)
+    assert 0 < len(partial) < SMALL.size
+    with path.open("a") as handle:  # and a line cut by the interrupt
+        handle.write('{"run": 99, "k1"')
+    monkeypatch.setattr("flexobs.sweep.executors.run_in_process", real)
+    resumed = run_sweep(SMALL, path, resume=True, workers=1, certificates=False)
+    assert resumed.new_runs == SMALL.size - len(partial)
+    _, on_disk = read_sweep(path)
+    assert _strip(on_disk) == _strip(whole.records)
+
+
+def test_resume_refuses_another_sweep_and_a_non_sweep_file(tmp_path):
+    path = tmp_path / "s.jsonl"
+    run_sweep(SweepPlan("pendulum", k1=[100.0], radii=[1.0], directions=1, t_final=0.5),
+              path, workers=1, certificates=False)  # fmt: skip
+    other = SweepPlan("pendulum", k1=[100.0, 300.0], radii=[1.0], directions=1, t_final=0.5)
+    with pytest.raises(ArgumentError, match=r"k1 list differs: file has \[100.0\], asked"):
+        run_sweep(other, path, resume=True, workers=1)
+    foreign = tmp_path / "foreign.jsonl"
+    foreign.write_text('{"t": [0, 1]}\n')
+    with pytest.raises(ResultFileError, match="not a flexobs sweep file"):
+        run_sweep(other, foreign, resume=True, workers=1)
+
+
+# ------------------------------------------------------------------------------ executors
+def test_local_processes_give_the_records_of_one_process(tmp_path):
+    one = run_sweep(SMALL, tmp_path / "one.jsonl", workers=1, certificates=False)
+    two = run_sweep(SMALL, tmp_path / "two.jsonl", workers=2, certificates=False)
+    assert _strip(two.records) == _strip(one.records)
+
+
+def _dask():
+    try:
+        import dask.distributed  # noqa: F401
+    except ImportError:
+        if os.environ.get("CI"):
+            raise  # a CI run must test the Dask path
+        pytest.skip("dask.distributed is not installed (needed for --scheduler)")
+
+
+def test_dask_local_cluster_gives_the_same_records(tmp_path):
+    _dask()
+    from dask.distributed import LocalCluster
+
+    local = run_sweep(SMALL, tmp_path / "local.jsonl", workers=1, certificates=False)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:  # fmt: skip
+        remote = run_sweep(SMALL, tmp_path / "dask.jsonl", scheduler=cluster.scheduler_address,
+                           certificates=False)  # fmt: skip
+    assert _strip(remote.records) == _strip(local.records)
+
+
+def test_unreachable_scheduler_is_one_clear_error(tmp_path):
+    _dask()
+    with pytest.raises(ArgumentError, match="no Dask scheduler answered at 'tcp://127.0.0.1:9'"):
+        connect("tcp://127.0.0.1:9", timeout=2.0)
+    assert not (tmp_path / "never.jsonl").exists()
+
+
+# ------------------------------------------------------------------------------ summary
+def test_summary_measured_radius_and_first_failure(tmp_path):
+    plan = SweepPlan("pendulum", k1=[10.0], radii=[1.0, 2.0, 4.0], directions=2)
+    ok = [True, True, True, False, True, True]  # a failure at radius 2, success beyond
+    records = {
+        i: {"run": i, "radius": plan.run(i)[1], "converged": c, "rate": 1.0 + i}
+        for i, c in enumerate(ok)
+    }
+    certificates = {10.0: {"paper": (0.0, False, ""), "sharp": (float("inf"), True, "")}}
+    (summary,) = summarise(plan, records, certificates)
+    assert summary.measured_radius == 1.0 and summary.first_failure == 2.0
+    assert summary.converged == 5 and summary.complete
+    assert summary.median_rate == 3.0  # rates 1, 2, 3, 5, 6 of the converged runs
+    table = format_table([summary])
+    assert "| 10 | 6 | 5 | 1 | 2 |" in table and "0 (fails)" in table and "inf" in table
+    csv_path = write_summary(tmp_path / "s.csv", [summary], plan)
+    assert csv_path.read_text().splitlines()[1].startswith("10.0,6,5,1.0,2.0")
+    data = json.loads(write_summary(tmp_path / "s.json", [summary], plan).read_text())
+    assert data["summary"][0]["sharp_radius"] == "inf"
+
+
+def test_plot_marks_zero_and_infinite_certificates(tmp_path):
+    plan = SweepPlan("pendulum", k1=[10.0, 100.0], radii=[1.0, 2.0], directions=1)
+    records = {i: {"run": i, "radius": plan.run(i)[1], "converged": i != 1, "rate": 1.0}
+               for i in range(plan.size)}  # fmt: skip
+    certificates = {
+        10.0: {"paper": (0.0, False, ""), "sharp": (0.5, True, "")},
+        100.0: {"paper": (float("inf"), True, ""), "sharp": (float("inf"), True, "")},
+    }
+    from flexobs.sweep import plot_sweep
+
+    path = tmp_path / "sweep.png"
+    plot_sweep(summarise(plan, records, certificates), path)
+    assert path.stat().st_size > 10_000
+
+
+def test_no_run_inside_a_certified_radius_fails():
+    """Theorem 1 in numbers: every run started inside a certified radius converges."""
+    theory = pytest.importorskip("flexobs.theory")
+    if not hasattr(theory, "certify"):
+        pytest.skip("flexobs.theory.certify is not there yet")
+    for robot, k1 in (("pendulum", [30.0, 300.0]), ("puma560", [100.0])):
+        plan = SweepPlan(robot, k1=k1, radii=[1e-3, 1e-2, 0.1, 1.0], directions=2, t_final=2.0)
+        context = context_for(plan)
+        from flexobs.sweep.summary import certified_radii
+
+        for index in range(plan.size):
+            k, radius, _ = plan.run(index)
+            radii = certified_radii(context.robot, context.gains_for(k), context.reference, 2.0)
+            inside = any(r is not None and h and radius < r for r, h, _ in radii.values())
+            if inside:
+                assert context.run(index)["converged"], (robot, k, radius)
