@@ -18,13 +18,14 @@ What is public, and what is checked:
   listed) and ``*args``/``**kwargs`` (described in prose: their names appear in the docstring).
   A class documents its constructor's parameters in its own docstring (or its ``__init__``'s);
   for a dataclass, whose constructor's parameters are its fields, an ``Attributes`` section
-  does as well as ``Parameters``. A class whose constructor comes from outside flexobs (an
-  exception taking a message) has no parameters to document;
+  does as well as ``Parameters`` (and may also list properties there). A class whose
+  constructor is a builtin's (an exception taking a message) has no parameters to document;
 - every numeric parameter states a unit in brackets, "[rad]", "[s]", "[N·m/rad]", "[-]" for a
   dimensionless number, "[count]" for a number of things. A parameter is numeric when its
   annotation or its documented type says float, int, complex, number, scalar, array_like or
   ndarray; one whose name or type says it is a seed or a random generator is exempt, and so
-  are the non-numeric ones (str, bool, paths, callables, robots, gains objects...).
+  are the non-numeric ones (str, bool, paths, callables even when their annotation mentions
+  float, mappings to str or bool such as "dict of int to str", robots, gains objects...).
 
 Failures are reported all at once, one line per offending name.
 """
@@ -51,6 +52,9 @@ _NUMERIC_WORDS = re.compile(
     r"ndarray|Real|Integral|floating)\b"
 )
 _SEED_WORDS = re.compile(r"seed|Generator|rng", re.IGNORECASE)
+_CALLABLE_WORDS = re.compile(r"callable", re.IGNORECASE)
+# A mapping whose values are not numbers ("dict of int to str") is no number either.
+_NON_NUMERIC_MAPPING = re.compile(r"^(dict|mapping)\b.*\bto\s+(str|bool|path)", re.IGNORECASE)
 # A unit: a bracketed group not written as an index (``x[0]``, ``a[i]``).
 _UNIT = re.compile(r"(?<![\w\]\)])\[[^\[\]\n]+\]")
 _SKIPPED_KINDS = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
@@ -138,7 +142,11 @@ def _signature(obj):
 
 
 def _constructor(cls):
-    """The flexobs-defined ``__init__`` (or ``__new__``) of ``cls``, or None."""
+    """The Python ``__init__`` (or ``__new__``) that constructs ``cls``, or None.
+
+    None when the first one up the MRO is a builtin's (an exception taking a message, a class
+    with no constructor of its own): there are then no parameters of flexobs's to document.
+    """
     for klass in cls.__mro__:
         for name in ("__init__", "__new__"):
             attr = vars(klass).get(name)
@@ -146,10 +154,7 @@ def _constructor(cls):
                 continue
             if isinstance(attr, staticmethod):
                 attr = attr.__func__
-            if _defined_in_flexobs(klass) and inspect.isfunction(attr):
-                return attr
-            if klass is not cls and not _defined_in_flexobs(klass):
-                return None
+            return attr if inspect.isfunction(attr) else None
     return None
 
 
@@ -161,6 +166,10 @@ def _is_numeric(parameter: inspect.Parameter, documented_type: str) -> bool:
         annotation = getattr(annotation, "__name__", repr(annotation))
     words = f"{annotation} {documented_type}"
     if _SEED_WORDS.search(parameter.name) or _SEED_WORDS.search(words):
+        return False
+    if _CALLABLE_WORDS.search(words):  # Callable[[float], ...] is a function, not a number
+        return False
+    if _NON_NUMERIC_MAPPING.search(documented_type.strip()):
         return False
     return bool(_NUMERIC_WORDS.search(words))
 
@@ -281,6 +290,34 @@ def test_the_checker_finds_a_badly_documented_function():
 
     assert docstring_problems(no_section) == ["no Parameters section (parameters: period)"]
 
+    class Undocumented:
+        """A class whose docstring forgets its constructor's parameter."""
+
+        def __init__(self, samples: int):
+            pass
+
+        def method(self, x):
+            pass
+
+    assert docstring_problems(Undocumented) == ["no Parameters section (parameters: samples)"]
+    assert docstring_problems(Undocumented.method) == ["no docstring"]
+
+    def count_without_unit(samples: int, names: dict):
+        """Count things.
+
+        Parameters
+        ----------
+        samples : int
+            How many.
+        names : dict of int to float
+            Joint index -> a number without a unit.
+        """
+
+    assert docstring_problems(count_without_unit) == [
+        "parameter samples has no unit in brackets",
+        "parameter names has no unit in brackets",
+    ]
+
 
 def test_the_checker_accepts_a_well_documented_function_and_class():
     class Spring:
@@ -296,9 +333,13 @@ def test_the_checker_accepts_a_well_documented_function_and_class():
             Random seed; exempt from units.
         label : str
             Name shown in plots.
+        names : dict of int to str
+            Joint index -> name; a mapping to strings is no number.
+        progress : Callable[[float], None]
+            Called with the time; a function is no number.
         """
 
-        def __init__(self, stiffness, turns, preload, seed, label, **kwargs):
+        def __init__(self, stiffness, turns, preload, seed, label, names, progress, **kwargs):
             """Extra keyword arguments (``kwargs``) are stored as they are."""
 
         def torque(self, angle):
