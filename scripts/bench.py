@@ -48,10 +48,19 @@ there: its right-hand side, its controller and its Radau default. "after" is thi
 its defaults (``method="auto"``, tabulated time terms). ``--reproduce`` times ``reproduce()``
 (every run of ``flexobs reproduce``, one process, ``jobs=1``) the same way, once each.
 
+``--sweep`` (``--sweep-only`` for that alone) times ``flexobs sweep`` on the PUMA 560: observer
+runs per second of 2 s each (Example 2 case 1 gains with k1 = 100 and 300, radii 0.1, 1, 10,
+8 directions: 48 runs) in this process (1 worker), on 2 local worker processes and on a Dask
+``LocalCluster`` of 2 single-thread worker processes, one after the other in the same run so
+that their ratios compare like with like (the plant run is built before the clock starts, as
+a long sweep amortises it); then the wall time of a 500-run sweep on 2 local workers (k1 = 30,
+100, 300, 1000, 3000, 10 radii from 0.01 to 100, 10 directions), everything included. Target:
+under 2 minutes.
+
 Run from a checkout::
 
     python scripts/bench.py [--repeat N] [--calls N] [--runs] [--run-repeat N] [--reproduce]
-                            [--before COMMIT] [--json FILE] [--strict]
+                            [--before COMMIT] [--json FILE] [--strict] [--sweep | --sweep-only]
 
 ``--strict`` exits with status 1 when a target is missed.
 """
@@ -549,6 +558,58 @@ def print_runs(rows: dict) -> list[str]:
     return missed
 
 
+SWEEP_TARGET_S = 120.0
+
+
+def sweep_times() -> dict:
+    """Observer runs per second of ``flexobs sweep`` (1, 2 workers, Dask) and a 500-run sweep."""
+    from dask.distributed import Client, LocalCluster
+
+    from flexobs.sweep import SweepPlan, geometric_radii, run_sweep
+    from flexobs.sweep.engine import warm
+    from flexobs.sweep.executors import run_dask, run_local
+
+    plan = SweepPlan("puma560", k1=[100.0, 300.0], radii=[0.1, 1.0, 10.0], directions=8)
+    description = plan.describe()
+    warm(description)
+    chunks = plan.chunks(range(plan.size), 4)
+    rows = {}
+
+    def timed(label, batches):
+        started = time.perf_counter()
+        count = sum(len(batch) for batch in batches)
+        wall = time.perf_counter() - started
+        rows[label] = {"runs": count, "wall_s": wall, "runs_per_s": count / wall}
+
+    timed("1 local worker", run_local(plan, chunks, 1))
+    timed("2 local workers", run_local(plan, chunks, 2))
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:  # fmt: skip
+        client.run(warm, description)
+        timed("Dask LocalCluster, 2 workers", run_dask(plan, chunks, client))
+    big = SweepPlan("puma560", k1=[30.0, 100.0, 300.0, 1000.0, 3000.0],
+                    radii=geometric_radii(0.01, 100.0, 10), directions=10)  # fmt: skip
+    with tempfile.TemporaryDirectory() as folder:
+        started = time.perf_counter()
+        result = run_sweep(big, Path(folder) / "sweep.jsonl", workers=2, certificates=False)
+        wall = time.perf_counter() - started
+    converged = sum(bool(r["converged"]) for r in result.records.values())
+    return {"rates": rows, "sweep_500": {"runs": big.size, "wall_s": wall, "converged": converged}}
+
+
+def print_sweep(results: dict) -> list[str]:
+    rows = results["rates"]
+    base = rows["1 local worker"]["runs_per_s"]
+    print("\nflexobs sweep, PUMA 560, observer runs of 2 s (48 runs each)")
+    print(f"{'executor':<30} {'runs/s':>8} {'ratio to 1 worker':>18}")
+    for label, row in rows.items():
+        print(f"{label:<30} {row['runs_per_s']:8.2f} {row['runs_per_s'] / base:18.2f}")
+    big = results["sweep_500"]
+    print(f"500-run PUMA 560 sweep on 2 local workers: {big['wall_s']:.1f} s "
+          f"({big['converged']} converged; target < {SWEEP_TARGET_S:g} s)")  # fmt: skip
+    return [] if big["wall_s"] < SWEEP_TARGET_S else ["500-run sweep under 2 minutes"]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=21, help="rounds (at least 15; default 21)")
@@ -564,6 +625,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--no-estimators", action="store_true", help="skip the streaming-estimator benchmarks"
     )
+    parser.add_argument("--sweep", action="store_true", help="also time flexobs sweep")
+    parser.add_argument("--sweep-only", action="store_true", help="time flexobs sweep alone")
     parser.add_argument(
         "--log-rows", type=int, default=100_000, help="samples of the long log (default 100000)"
     )
@@ -581,6 +644,13 @@ def main(argv: list[str] | None = None) -> int:
         f"pinocchio {env['pinocchio']}, os.cpu_count() = {env['cpu_count']}, "
         f"{env['machine']} ({env['platform']})"
     )
+    if args.sweep_only:
+        sweep = sweep_times()
+        missed = print_sweep(sweep)
+        if args.json:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps({"environment": env, "sweep": sweep}, indent=2))
+        return 1 if (missed and args.strict) else 0
     results = measure(args.repeat, args.calls)
     missed = print_table(results, args.repeat)
     report = {
@@ -623,6 +693,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nwhole runs, before = commit {args.before} (0.1), after = this checkout")
         missed += print_runs(rows)
         report["runs"] = rows
+    if args.sweep:
+        report["sweep"] = sweep_times()
+        missed += print_sweep(report["sweep"])
     report["missed_targets"] = missed
     print("\ntargets: " + ("all met" if not missed else f"MISSED: {', '.join(missed)}"))
     if args.json:

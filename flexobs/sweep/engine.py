@@ -297,24 +297,49 @@ def _finite_or_none(value) -> float | None:
     return value if math.isfinite(value) else None
 
 
-_CACHE = threading.local()
+_LOCK = threading.Lock()
+#: Contexts of the current plan not in use; a worker process keeps them between tasks.
+_IDLE: dict[SweepPlan, list[SweepContext]] = {}
+
+
+def _checkout(plan: SweepPlan) -> SweepContext:
+    with _LOCK:
+        if plan not in _IDLE:
+            _IDLE.clear()  # one plan at a time: a context holds a plant run
+            _IDLE[plan] = []
+        if _IDLE[plan]:
+            return _IDLE[plan].pop()
+    return SweepContext(plan)  # built outside the lock: it takes seconds on the PUMA
+
+
+def _checkin(context: SweepContext) -> None:
+    with _LOCK:
+        _IDLE.setdefault(context.plan, []).append(context)
 
 
 def context_for(plan: SweepPlan) -> SweepContext:
-    """The context of ``plan``, built once per thread (a worker process keeps it)."""
-    contexts = getattr(_CACHE, "contexts", None)
-    if contexts is None:
-        contexts = _CACHE.contexts = {}
-    if plan not in contexts:
-        contexts.clear()  # one plan at a time: a context holds a plant run
-        contexts[plan] = SweepContext(plan)
-    return contexts[plan]
+    """A context of ``plan``, built once per process and kept.
+
+    Not for concurrent use: tasks take their own with :func:`run_chunk`.
+    """
+    context = _checkout(plan)
+    _checkin(context)
+    return context
+
+
+def warm(plan_description: dict) -> None:
+    """Build (and keep) a context of the plan in this process, e.g. on every Dask worker."""
+    context_for(SweepPlan.from_description(plan_description))
 
 
 def run_chunk(plan_description: dict, indices: list[int]) -> list[dict]:
     """Run the listed runs of a plan (given as its description); their records, in order.
 
-    The task a worker (local process or Dask) executes.
+    The task a worker (local process or Dask) executes; thread-safe (each concurrent task
+    takes its own context).
     """
-    context = context_for(SweepPlan.from_description(plan_description))
-    return [context.run(int(index)) for index in indices]
+    context = _checkout(SweepPlan.from_description(plan_description))
+    try:
+        return [context.run(int(index)) for index in indices]
+    finally:
+        _checkin(context)

@@ -17,7 +17,7 @@ from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 from ..errors import ArgumentError
-from .engine import context_for, run_chunk
+from .engine import run_chunk, warm
 from .plan import SweepPlan
 
 __all__ = ["run_in_process", "run_local", "run_dask", "connect", "CONNECT_TIMEOUT"]
@@ -33,10 +33,6 @@ def run_in_process(plan: SweepPlan, chunks: list[list[int]]) -> Iterator[list[di
         yield run_chunk(description, chunk)
 
 
-def _warm(description: dict) -> None:
-    context_for(SweepPlan.from_description(description))
-
-
 def run_local(plan: SweepPlan, chunks: list[list[int]], workers: int) -> Iterator[list[dict]]:
     """Run the chunks on ``workers`` local processes (1: in this process).
 
@@ -49,7 +45,7 @@ def run_local(plan: SweepPlan, chunks: list[list[int]], workers: int) -> Iterato
     description = plan.describe()
     methods = multiprocessing.get_all_start_methods()
     if "fork" in methods:
-        _warm(description)  # inherited by the forked workers
+        warm(description)  # inherited by the forked workers
         start = multiprocessing.get_context("fork")
     else:  # pragma: no cover - not Linux
         start = multiprocessing.get_context("spawn")
@@ -92,10 +88,15 @@ def connect(address: str, timeout: float = CONNECT_TIMEOUT):
 
 
 def run_dask(plan: SweepPlan, chunks: list[list[int]], client) -> Iterator[list[dict]]:
-    """Run the chunks as tasks on the Dask cluster of ``client``."""
+    """Run the chunks as tasks on the Dask cluster of ``client``.
+
+    Every worker first builds the plan's context (``client.run``), so that no task waits for
+    another's plant run.
+    """
     from dask.distributed import as_completed
 
     description = plan.describe()
+    client.run(warm, description)
     futures = [client.submit(run_chunk, description, chunk, pure=False) for chunk in chunks]
     try:
         for future in as_completed(futures):
