@@ -12,6 +12,19 @@ observer (:mod:`.noise`), subject to
   the error map inside the unit circle at ``period_margin`` times the period, and
   :func:`~.discrete.max_sample_period` of the result at least the period.
 
+For the exponential step (``method="exponential"``, :class:`~.discrete.StreamingObserver`)
+the sampled error dynamics are e^{hA}: stable whenever the continuous ones are, at any period,
+with the continuous rate. The period constraint is replaced by one against aliasing: no error
+mode may oscillate faster than the Nyquist rate (|Im λ| h < π, per joint in the search and on
+the coupled robot at the end). Real, overdamped modes may be as fast as the sampled noise
+response allows, far beyond 1 / h: the link pair may be matched to the spring (P1 ≈ K) even on
+the PUMA's wrist, whose locked-motor frequency sqrt(K (B1⁻¹)_66) ≈ 5000 rad/s is 5 / h, which
+cancels (P1 - K) B1⁻¹ d, the path by which a link-encoder error d drives (10.2). The noise
+response is that of the step's exact discrete map with the readings linear between samples
+(:mod:`.noise`): a fast mode follows each new noisy sample, and the map says how much that
+costs. The per-joint search uses that map (4 states per joint, φ-functions by vectorised
+scaling and squaring).
+
 The objective is the sum over joints of (link RMS / paper link RMS)² + (motor RMS / paper motor
 RMS)², each joint's RMS normalised by what the robot's default gains
 (:func:`~.catalogue.default_gains`) give on that joint, so that every joint and both velocities
@@ -269,6 +282,10 @@ def _ab2_moduli(eigenvalues: np.ndarray, h: float) -> np.ndarray:
     return np.maximum(np.abs(0.5 * (b + root)), np.abs(0.5 * (b - root)))
 
 
+#: Exponential step: the largest |Im λ| h of an error mode, as a fraction of π (the Nyquist
+#: rate π / h): an oscillating mode faster than that aliases.
+_ALIAS_FRACTION = 1.0
+
 #: Taylor terms of the φ-functions once the matrix is scaled to norm <= 1/2 (remainder of
 #: the order of 0.5^13 / 14! < 1e-14).
 _TAYLOR_TERMS = 12
@@ -331,7 +348,7 @@ def _evaluate(gains, k1, k2, joint: _Joint, h: float, rate: float, margin: float
     """Per candidate: link and motor variances (N, 2), summed over the configurations, and the
     slowest discrete rate (N,); variances are inf where a constraint fails."""
     if method == "exponential":
-        return _evaluate_exponential(gains, k1, k2, joint, h, rate)
+        return _evaluate_exponential(gains, k1, k2, joint, h, rate, margin)
     N = gains.shape[0]
     valid = np.all(np.isfinite(gains), axis=1)
     safe = np.where(valid[:, None], gains, 1.0)
@@ -372,8 +389,9 @@ def _evaluate(gains, k1, k2, joint: _Joint, h: float, rate: float, margin: float
     return variances, slowest
 
 
-def _evaluate_exponential(gains, k1, k2, joint: _Joint, h: float, rate: float):
-    """:func:`_evaluate` for the exponential step: stable whenever A is; rate min(-Re λ)."""
+def _evaluate_exponential(gains, k1, k2, joint: _Joint, h: float, rate: float, margin: float):
+    """:func:`_evaluate` for the exponential step: stable whenever A is; rate min(-Re λ); no
+    oscillating mode above 1 / ``margin`` of the Nyquist rate."""
     N = gains.shape[0]
     valid = np.all(np.isfinite(gains), axis=1)
     safe = np.where(valid[:, None], gains, 1.0)
@@ -385,6 +403,11 @@ def _evaluate_exponential(gains, k1, k2, joint: _Joint, h: float, rate: float):
         # |e^{hλ}| = e^{h Re λ}: the discrete rate is the continuous one.
         slowest = np.minimum(slowest, -np.max(lam.real, axis=1))
         valid &= np.max(lam.real, axis=1) < 0.0
+        # No oscillating error mode beyond the Nyquist rate (_ALIAS_FRACTION): the discrete map
+        # would alias it (a mode near 2π / h looks slow and calm at the samples while it rings
+        # between them, driven by the readings' curvature between samples, which the noise
+        # model does not see). Real (overdamped) modes may be as fast as the noise allows.
+        valid &= np.max(np.abs(lam.imag), axis=1) * h * margin < _ALIAS_FRACTION * math.pi
         A = np.where(valid[:, None, None], A, 0.0)  # no exponential of an unstable candidate
         Phi, Gamma, D = _exponential_maps(A, B, h, k1, k2)
         W = np.array([joint.noise[0], joint.noise[1], joint.cross[c], joint.noise[2]]) ** 2
@@ -553,15 +576,18 @@ def design_gains(
     budget : int
         Candidates per joint per round of the random search (4 rounds per (k1, k2) pair).
     period_margin : float
-        The per-joint search asks stability at ``period_margin`` × h (>= 1).
+        The per-joint search asks stability at ``period_margin`` × h (>= 1); AB2 only.
     progress : bool
         Print one line per stage.
     method : {"ab2", "exponential"}
         The step of :class:`~.discrete.StreamingObserver` the gains are designed for. With
         ``"exponential"`` the sampled error dynamics are stable whenever the continuous ones
         are, so there is no period constraint and ``period_margin`` is unused: the poles may
-        lie far beyond 1 / h (P1 up to K and beyond), limited only by the sampled noise
-        response, in which modes that fast follow each new (noisy) sample.
+        lie far beyond 1 / h (P1 up to K and beyond), limited by the sampled noise response
+        (in which modes that fast follow each new, noisy, sample) and by one constraint: no
+        error mode oscillates faster than the Nyquist rate π / h (|Im λ| h < π, on the
+        coupled robot too), since the discrete map aliases such a mode (one near 2π / h looks
+        calm at the samples and rings between them).
 
     Returns
     -------
@@ -599,6 +625,8 @@ def design_gains(
     if configurations is None:
         configurations = sampled_configurations(robot, 16, seed)
     configurations = np.asarray(configurations, dtype=float).reshape(-1, n)
+    if method == "exponential":  # no period constraint; the margin guards the Nyquist rate
+        margin = 1.0
 
     paper_gains = default_gains(robot)
     joints = _joints(robot, sensors, configurations, h if method == "ab2" else 0.0)
@@ -630,6 +658,10 @@ def design_gains(
                                      configurations=configurations, method=method)  # fmt: skip
             observer = Observer(robot, gains, ConstantReference(np.zeros(n)))
             period = max_sample_period(observer, method=method, configurations=configurations)
+            if method == "exponential" and _fastest_oscillation(observer, configurations) * h >= (
+                _ALIAS_FRACTION * math.pi
+            ):
+                period = 0.0  # an error mode rings above the Nyquist rate on the coupled robot
         except (ArgumentError, GainError):
             designed, period = None, 0.0
         if progress:
@@ -652,8 +684,21 @@ def design_gains(
         rate_found = designed.slowest_rate if designed is not None else float("nan")
     raise GainError(
         f"the designed gains miss on the coupled robot: slowest rate {rate_found:.4g} 1/s (asked "
-        f"{rate:g}) or stable period {period:.4g} s (needed {h:g} s) after 4 attempts"
+        f"{rate:g}) or stable period {period:.4g} s (needed {h:g} s; 0 for the exponential step: "
+        "an error mode oscillating above the Nyquist rate) after 4 attempts"
     )
+
+
+def _fastest_oscillation(observer: Observer, configurations: np.ndarray) -> float:
+    """Largest |Im λ| [rad/s] of the ξ-Jacobian of (10) at rest over the configurations."""
+    n = observer.n
+    fastest = 0.0
+    for q in configurations:
+        rest, hold = observer.robot.rest_state(q)
+        xi = observer.initial_state(0.0, rest, rest[0], rest[2])
+        J = observer.derivative_jacobian(0.0, xi, rest[0], rest[2], hold)[:, : 4 * n]
+        fastest = max(fastest, float(np.max(np.abs(np.linalg.eigvals(J).imag))))
+    return fastest
 
 
 def _assemble(k1, k2, thetas, joints) -> ObserverGains:
