@@ -1,6 +1,7 @@
 """Build the API reference of flexobs from its docstrings with pdoc, failing on any warning.
 
     python scripts/build_docs.py [OUTPUT_FOLDER]      # default: docs/api
+    python scripts/build_docs.py OUT --package NAME   # another package (the tests' bad one)
 
 The docstrings are numpy style (pdoc's ``numpy`` docformat, which also turns Sphinx roles such
 as ``:class:`Observer``` into links). The package docstring of ``flexobs`` is the landing page
@@ -8,8 +9,9 @@ as ``:class:`Observer``` into links). The package docstring of ``flexobs`` is th
 
 Every warning raised while importing the package and rendering it (pdoc's, and any Python
 warning) is printed and makes the build fail, and so does every cross-reference that pdoc
-cannot turn into a link: a Sphinx role (``:func:`name```) or a backquoted dotted ``flexobs.``
-name that names nothing documented, or a Sphinx ``~`` shortening, which pdoc shows as it is.
+cannot turn into a link: a Sphinx role (``:func:`name```) that names nothing documented (or,
+outside flexobs, nothing that imports), a Sphinx ``~`` shortening, which pdoc shows as it is, and
+a backquoted dotted ``flexobs.`` name that names nothing at all.
 The exit status is 0 for a clean build and 1 otherwise.
 """
 
@@ -28,7 +30,7 @@ DEFAULT_OUTPUT = Path("docs") / "api"
 
 # Sphinx roles as pdoc reads them (pdoc.docstrings.rst), and backquoted dotted package names.
 _ROLE = re.compile(r"(?::py)?:(?:mod|func|data|const|class|meth|attr|exc|obj):`([^`]+)`")
-_DOTTED = re.compile(rf"(?<![`:\w])``?({PACKAGE}(?:\.\w+)+)(?:\(\))?``?(?!`)")
+_DOTTED = r"(?<![`:\w])``?({}(?:\.\w+)+)(?:\(\))?``?(?!`)"  # .format(package name)
 
 
 class ReferenceWarning(UserWarning):
@@ -65,6 +67,21 @@ def _resolve_lazy_exports(modules) -> None:
                 vars(module)[name] = getattr(module, name)  # AttributeError: pdoc warns
 
 
+def _list_every_submodule(all_modules) -> None:
+    """Make each page's "Submodules" list every public submodule, not only those in __all__.
+
+    pdoc lists a package's submodules from its ``__all__``, which names what the package
+    re-exports; the reference should lead to every module it documents. Filled in on each
+    module's documentation object (pdoc caches the list there), nothing else is touched.
+    """
+    for name, module in all_modules.items():
+        vars(module)["submodules"] = [
+            child
+            for child_name, child in all_modules.items()
+            if child_name.rpartition(".")[0] == name
+        ]
+
+
 def _is_rendered(doc) -> bool:
     return not doc.name.startswith("_") or (doc.name.startswith("__") and doc.name.endswith("__"))
 
@@ -83,7 +100,7 @@ def _documented(module) -> list:
     return found
 
 
-def _check_references(all_modules) -> None:
+def _check_references(all_modules, package: str) -> None:
     """Warn (ReferenceWarning) about every cross-reference pdoc cannot link."""
     from pdoc import render_helpers
 
@@ -95,8 +112,9 @@ def _check_references(all_modules) -> None:
             text = doc.docstring
             if not text:
                 continue
+            context = {"module": module, "all_modules": all_modules, "is_public": is_public}
             names = [(m, True) for m in _ROLE.findall(text)]
-            names += [(m, False) for m in _DOTTED.findall(text)]
+            names += [(m, False) for m in re.findall(_DOTTED.format(re.escape(package)), text)]
             for name, is_role in names:
                 where = f"{doc.fullname}: {name!r}"
                 if name.startswith("~"):
@@ -108,40 +126,46 @@ def _check_references(all_modules) -> None:
                 if not is_role and "." not in target:
                     continue
                 namespace = doc.qualname if doc.kind == "class" else doc.qualname.rpartition(".")[0]
-                context = {"module": module, "all_modules": all_modules, "is_public": is_public}
+                if not is_role:
+                    if not _exists(target):
+                        message = f"{where} names nothing that exists"
+                        warnings.warn(message, ReferenceWarning, stacklevel=2)
+                    continue
                 html = render_helpers.linkify(context, f"<code>{target}</code>", namespace)
-                if "<a " not in html and not _is_external(target):
+                if "<a " not in html and not (target.split(".")[0] != package and _exists(target)):
                     message = f"{where} names nothing documented"
                     warnings.warn(message, ReferenceWarning, stacklevel=2)
 
 
-def _is_external(name: str) -> bool:
-    """Whether ``name`` is a dotted name outside the package that imports (numpy, scipy...)."""
-    root = name.split(".")[0]
-    if root in ("", PACKAGE) or "." not in name:
+def _exists(name: str) -> bool:
+    """Whether the absolute dotted ``name`` (``numpy.linalg.solve``, ``flexobs.models``) exists."""
+    if name.startswith(".") or "." not in name:
         return False
+    parts = name.split(".")
     try:
-        obj = importlib.import_module(root)
+        obj = importlib.import_module(parts[0])
     except ImportError:
         return False
-    for part in name.split(".")[1:]:
+    for i, part in enumerate(parts[1:], start=2):
         try:
             obj = getattr(obj, part)
         except AttributeError:
             try:
-                obj = importlib.import_module(f"{obj.__name__}.{part}")
-            except (AttributeError, ImportError):
+                obj = importlib.import_module(".".join(parts[:i]))
+            except ImportError:
                 return False
     return True
 
 
-def build(output: Path) -> list[warnings.WarningMessage]:
+def build(output: Path, package: str = PACKAGE) -> list[warnings.WarningMessage]:
     """Render the reference into ``output`` and return every warning raised meanwhile.
 
     Parameters
     ----------
     output : pathlib.Path
         Folder for the HTML pages (created if missing).
+    package : str
+        The package to document.
     """
     import pdoc
     import pdoc.doc
@@ -149,11 +173,11 @@ def build(output: Path) -> list[warnings.WarningMessage]:
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        package = importlib.import_module(PACKAGE)
-        modules = public_modules(package)
+        modules = public_modules(importlib.import_module(package))
         _resolve_lazy_exports(modules)
-        pdoc.render.configure(docformat="numpy", footer_text=f"{PACKAGE} API reference")
+        pdoc.render.configure(docformat="numpy", footer_text=f"{package} API reference")
         all_modules = {m.__name__: pdoc.doc.Module.from_name(m.__name__) for m in modules}
+        _list_every_submodule(all_modules)
         output.mkdir(parents=True, exist_ok=True)
         for module in all_modules.values():
             page = output / f"{module.fullname.replace('.', '/')}.html"
@@ -163,7 +187,7 @@ def build(output: Path) -> list[warnings.WarningMessage]:
             (output / "index.html").write_text(index, encoding="utf-8")
         if search := pdoc.render.search_index(all_modules):
             (output / "search.js").write_text(search, encoding="utf-8")
-        _check_references(all_modules)
+        _check_references(all_modules, package)
     return list(caught)
 
 
@@ -177,14 +201,15 @@ def main(argv: list[str] | None = None) -> int:
     """
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("output", nargs="?", type=Path, default=DEFAULT_OUTPUT)
+    parser.add_argument("--package", default=PACKAGE, help=f"package to document ({PACKAGE})")
     args = parser.parse_args(argv)
-    caught = build(args.output)
+    caught = build(args.output, args.package)
     for warning in caught:
         print(f"{warning.category.__name__}: {warning.message}", file=sys.stderr)
     if caught:
         print(f"{len(caught)} warning(s): the API reference is not clean", file=sys.stderr)
         return 1
-    print(f"API reference written to {args.output / (PACKAGE + '.html')}")
+    print(f"API reference written to {args.output / (args.package + '.html')}")
     return 0
 
 

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import os
 import pkgutil
 import re
 import subprocess
@@ -371,3 +372,50 @@ def test_the_api_reference_builds_without_warnings(tmp_path):
     assert (out / "flexobs" / "estimators" / "observer.html").is_file()
     landing = (out / "flexobs.html").read_text(encoding="utf-8")
     assert "nonlinear velocity observers" in landing  # the package docstring is the landing page
+    assert 'href="flexobs/viewer.html"' in landing  # every subpackage listed, not only __all__'s
+    assert "flexobs.html" in (out / "index.html").read_text(encoding="utf-8")
+
+
+def test_the_build_fails_on_warnings_and_broken_references(tmp_path):
+    package = tmp_path / "badly_documented"
+    package.mkdir()
+    (package / "__init__.py").write_text(
+        '''"""A package whose reference cannot build cleanly.
+
+Its parts: :func:`nowhere`, :class:`~badly_documented.Thing`, ``badly_documented.missing``,
+and :class:`Thing`, which is fine.
+"""
+
+import warnings
+
+warnings.warn("importing this package warns", DeprecationWarning, stacklevel=1)
+
+__all__ = ["Thing", "use"]
+
+
+class Thing:
+    """A thing."""
+
+
+def use():
+    """Uses :meth:`Thing.nope`."""
+''',
+        encoding="utf-8",
+    )
+    completed = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "build_docs.py"), str(tmp_path / "api")]
+        + ["--package", "badly_documented"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(tmp_path)},
+        check=False,
+    )
+    assert completed.returncode == 1, completed.stdout + completed.stderr
+    report = completed.stderr
+    assert "importing this package warns" in report
+    assert "'nowhere' names nothing documented" in report
+    assert "'~badly_documented.Thing': pdoc does not read Sphinx's '~'" in report
+    assert "'badly_documented.missing' names nothing that exists" in report
+    assert "'Thing.nope' names nothing documented" in report
+    assert "5 warning(s)" in report  # and no more: :class:`Thing` itself links
