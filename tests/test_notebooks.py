@@ -1,162 +1,94 @@
-"""The notebooks run, are stored without outputs, and the quick start's numbers are true.
+"""The notebooks run, are stored without outputs, and what they compute and say is true.
 
-Every notebook's code cells are executed in order in a scratch folder (MPLBACKEND Agg), with
-what each cell prints captured. For ``quickstart.ipynb`` the test then checks, against runs it
-makes itself through the command line:
+Each notebook is executed with nbclient in a kernel started in a scratch folder
+(``notebook_support.execute``). It writes a JSON of its key numbers there; the tests run the
+command-line equivalents the notebook shows in its markdown (``flexobs example1 ...``,
+``flexobs estimate ...``) in a folder of their own and compare, so neither the code nor the
+prose can go stale:
 
-- the shell commands the notebook shows (``flexobs example1 ...``, ``flexobs simulate ...``)
-  reproduce the notebook's Python runs sample by sample, so the code and the commands describe
-  the same configuration;
-- every figure the prose states (the Example 1 table, the UR5 sentence) agrees with those runs
-  to the digits written, so a claim goes stale the moment the code or the text changes;
-- the numbers the code cells print agree with the results saved or recomputed;
-- the replay page was written from the saved file alone.
+- the runs, logs and estimate files the notebook writes equal those of the commands, sample by
+  sample;
+- the key numbers equal those the commands print or write, to the digits they are printed
+  with, and to rounding when the commands write them in full;
+- every figure and every comparative claim of the markdown is recomputed from those runs.
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
-import json
-import os
+import math
 import re
-import shlex
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from notebook_support import (
+    NOTEBOOK_DIR,
+    NUMBER,
+    agrees_to_digits,
+    execute,
+    markdown_cell,
+    option,
+    prose,
+    read_notebook,
+    run_cli,
+    shell_command,
+    shell_commands,
+)
 
 import flexobs
+from flexobs.compare.metrics import velocity_errors
+from flexobs.paper.examples import EXAMPLE2_CASES
 
-NOTEBOOK_DIR = Path(__file__).resolve().parent.parent / "notebooks"
+PENDULUM = NOTEBOOK_DIR / "01_elastic_pendulum.ipynb"
+PUMA = NOTEBOOK_DIR / "02_puma560.ipynb"
+OWN_ROBOT = NOTEBOOK_DIR / "03_your_robot_your_data.ipynb"
+EXPECTED = (PENDULUM, PUMA, OWN_ROBOT)
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
-QUICKSTART = NOTEBOOK_DIR / "quickstart.ipynb"
 
-# A number as the notebook writes it: 0.17, 5.0e-4, 3, 1.732e-01.
-NUMBER = r"\d+(?:\.\d+)?(?:e[-+]?\d+)?"
-
-# Two runs of the same configuration integrate the same equations with the same method and
-# tolerances from initial states built by the same formula, so they agree to rounding; the loop
-# is stable, so rounding (1e-16 on states of order 1) cannot grow to this over a few seconds,
-# while any change of a parameter moves the states by far more.
+# Two runs of the same configuration, one in the notebook's kernel and one in the command's
+# process, integrate the same equations with the same method and tolerances from initial states
+# built by the same formula: they agree to rounding. The loops are stable, so rounding (1e-16
+# on states of order 1) cannot grow to this over 10 s, while any change of a parameter moves the
+# states by far more.
 SAME_RUN_ATOL = 1e-12
+# Numbers the commands write in full (summary.json) and the notebook computes from equal runs by
+# the same function: the rates are least-squares slopes of log ‖x̃‖ over samples above 1e-7,
+# where a 1e-12 difference of the states moves log ‖x̃‖ by at most 1e-5 per sample and the slope
+# by far less; 1e-6 relative leaves room for that and for nothing else.
+SAME_NUMBER_RTOL = 1e-6
 
 
-# ---------------------------------------------------------------------------- helpers
-def _read(path: Path) -> dict:
-    return json.loads(path.read_text(encoding="utf-8"))
+# ---------------------------------------------------------------------------- fixtures
+@pytest.fixture(scope="module")
+def executed(tmp_path_factory):
+    """Each notebook executed once for the whole module, in a folder of its own."""
+    done: dict = {}
+
+    def run(path: Path) -> dict:
+        if path not in done:
+            done[path] = execute(path, tmp_path_factory.mktemp(path.stem))
+        return done[path]
+
+    return run
 
 
-def _source(cell: dict) -> str:
-    return "".join(cell["source"])
+@pytest.fixture(scope="module")
+def pendulum(executed):
+    return executed(PENDULUM)
 
 
-def _execute(path: Path, folder: Path) -> dict:
-    """Run the code cells of ``path`` in ``folder``; the namespace and each cell's output."""
-    document = _read(path)
-    namespace: dict = {}
-    printed: list[str] = []
-    with pytest.MonkeyPatch.context() as patch:
-        patch.chdir(folder)
-        patch.setenv("MPLBACKEND", "Agg")
-        for cell in document["cells"]:
-            if cell["cell_type"] != "code":
-                continue
-            stream = io.StringIO()
-            with contextlib.redirect_stdout(stream):
-                exec(compile(_source(cell), path.name, "exec"), namespace)  # noqa: S102
-            printed.append(stream.getvalue())
-    pyplot = sys.modules.get("matplotlib.pyplot")
-    if pyplot is not None:  # the notebook's figures are not needed past this point
-        pyplot.close("all")
-    return {"document": document, "namespace": namespace, "printed": printed, "folder": folder}
+@pytest.fixture(scope="module")
+def puma(executed):
+    return executed(PUMA)
 
 
-def _markdown_cell(document: dict, heading: str) -> str:
-    """The text of the markdown cell that starts with ``heading``."""
-    for cell in document["cells"]:
-        if cell["cell_type"] == "markdown" and _source(cell).startswith(heading):
-            return _source(cell)
-    raise AssertionError(f"no markdown cell starts with {heading!r}")
+@pytest.fixture(scope="module")
+def own_robot(executed):
+    return executed(OWN_ROBOT)
 
 
-def _shell_command(text: str, subcommand: str) -> list[str]:
-    """The arguments of the one ``flexobs <subcommand>`` line in the fenced blocks of ``text``."""
-    blocks = re.findall(r"```[^\n]*\n(.*?)```", text, flags=re.DOTALL)
-    lines = [
-        line.strip()
-        for block in blocks
-        for line in block.splitlines()
-        if line.strip().startswith(f"flexobs {subcommand} ")
-    ]
-    assert len(lines) == 1, f"expected one 'flexobs {subcommand}' command, found {lines}"
-    return shlex.split(lines[0])[1:]
-
-
-def _half_unit(text: str) -> float:
-    """Half a unit in the last digit written in ``text`` (``5.0e-4`` -> 0.05e-4)."""
-    mantissa, _, exponent = text.partition("e")
-    decimals = len(mantissa.partition(".")[2])
-    return 0.5 * 10.0 ** (-decimals) * 10.0 ** int(exponent or 0)
-
-
-def _unit(text: str) -> float:
-    return 2.0 * _half_unit(text)
-
-
-def _agrees(text: str, value: float) -> bool:
-    """``value`` rounds to the number written as ``text``."""
-    return abs(float(text) - value) <= _half_unit(text) * (1 + 1e-9)  # 1e-9: float of the text
-
-
-def _settles_below(result, level: float) -> float:
-    """The first sample time from which ‖x̃‖ stays below ``level`` (inf if it ends above)."""
-    below_to_the_end = np.logical_and.accumulate((result.error_norm < level)[::-1])[::-1]
-    if not below_to_the_end.any():
-        return np.inf
-    return float(result.t[np.argmax(below_to_the_end)])
-
-
-def _sample(result, time: float) -> int:
-    # The sample at ``time`` exactly (1e-12: the grid is k * sample_time in floating point).
-    matches = np.flatnonzero(np.isclose(result.t, time, rtol=0, atol=1e-12))
-    assert matches.size == 1, f"no sample at t = {time} s in a run over {result.t[-1]} s"
-    return int(matches[0])
-
-
-def _norm(result, blocks: slice, time: float) -> float:
-    """‖x̃‖ over the state blocks ``blocks`` (0: x̃1 ... 3: x̃4) at the sample at ``time``."""
-    error = result.x[_sample(result, time)] - result.x_hat[_sample(result, time)]
-    return float(np.sqrt(np.sum(error[blocks] ** 2)))
-
-
-def _check_time_claim(claimed: str, actual: float, what: str) -> None:
-    # "from t = 3.9 s" / "within 0.4 s": the tightest statement at the precision written.
-    unit = _unit(claimed)
-    assert float(claimed) - unit < actual <= float(claimed) + 1e-12, (
-        f"{what}: the notebook says {claimed} s, the run gives {actual:g} s"
-    )
-
-
-def _check_value_claim(claimed: str, actual: float, what: str) -> None:
-    message = f"{what}: the notebook says {claimed}, the run gives {actual:.4g}"
-    assert _agrees(claimed, actual), message
-
-
-def _run_cli(arguments: list[str], folder: Path) -> None:
-    folder.mkdir()
-    completed = subprocess.run(
-        [sys.executable, "-m", "flexobs", *arguments],
-        cwd=folder,
-        capture_output=True,
-        text=True,
-        env={**os.environ, "MPLBACKEND": "Agg"},
-        timeout=300,  # a guard against a hang, not a performance check
-        check=False,
-    )
-    assert completed.returncode == 0, completed.stderr
+def _load_runs(folder: Path, pattern: str) -> dict:
+    return {path.name: flexobs.load_result(path) for path in sorted(folder.glob(pattern))}
 
 
 def _assert_same_run(mine, theirs, label: str) -> None:
@@ -171,197 +103,462 @@ def _assert_same_run(mine, theirs, label: str) -> None:
         )
 
 
-# ---------------------------------------------------------------------------- fixtures
-@pytest.fixture(scope="module")
-def executed(tmp_path_factory):
-    """Each notebook executed once for the whole module."""
-    done: dict = {}
-
-    def run(path: Path) -> dict:
-        if path not in done:
-            done[path] = _execute(path, tmp_path_factory.mktemp(path.stem))
-        return done[path]
-
-    return run
+def _sample(result, time: float) -> int:
+    # The sample at ``time`` exactly (1e-12: the grid is k * sample_time in floating point).
+    matches = np.flatnonzero(np.isclose(result.t, time, rtol=0, atol=1e-12))
+    assert matches.size == 1, f"no sample at t = {time} s in a run over {result.t[-1]} s"
+    return int(matches[0])
 
 
 @pytest.fixture(scope="module")
-def quickstart(executed):
-    return executed(QUICKSTART)
+def cli_example1(pendulum, tmp_path_factory):
+    """The notebook's ``flexobs example1`` command, run here: its folder."""
+    arguments = shell_command(markdown_cell(pendulum["document"], "## 3."), "example1")
+    folder = tmp_path_factory.mktemp("cli_example1")
+    run_cli(arguments, folder)
+    return folder / option(arguments, "--out")
 
 
 @pytest.fixture(scope="module")
-def cli_example1(quickstart, tmp_path_factory):
-    """The notebook's ``flexobs example1`` command, run here: {P1: result}."""
-    text = _markdown_cell(quickstart["document"], "## Example 1")
-    folder = tmp_path_factory.mktemp("cli") / "example1"
-    _run_cli([*_shell_command(text, "example1"), "--out", str(folder / "out")], folder)
-    results = [flexobs.load_result(path) for path in sorted((folder / "out").glob("*.npz"))]
-    return {result.settings["p1"]: result for result in results}
-
-
-@pytest.fixture(scope="module")
-def cli_ur5(quickstart, tmp_path_factory):
-    """The notebook's ``flexobs simulate`` command, run here."""
-    text = _markdown_cell(quickstart["document"], "## The observer on your own robot")
-    folder = tmp_path_factory.mktemp("cli") / "simulate"
-    _run_cli([*_shell_command(text, "simulate"), "--out", "cli.npz"], folder)
-    return flexobs.load_result(folder / "cli.npz")
+def cli_example2(puma, tmp_path_factory):
+    """The notebook's ``flexobs example2`` command, run here: its folder."""
+    arguments = shell_command(markdown_cell(puma["document"], "## 2."), "example2")
+    folder = tmp_path_factory.mktemp("cli_example2")
+    run_cli(arguments, folder)
+    return folder / option(arguments, "--out")
 
 
 # ---------------------------------------------------------------------------- every notebook
+def test_the_notebooks_are_there():
+    missing = [path.name for path in EXPECTED if not path.is_file()]
+    assert not missing, f"missing notebooks: {missing}"
+
+
 @pytest.mark.parametrize("notebook", NOTEBOOKS, ids=lambda path: path.name)
 def test_notebook_is_stored_without_outputs(notebook):
-    document = _read(notebook)
+    document = read_notebook(notebook)
     assert document["nbformat"] == 4
+    assert document["metadata"]["kernelspec"]["name"] == "python3"
     for index, cell in enumerate(document["cells"]):
         if cell["cell_type"] == "code":
             assert cell["outputs"] == [], f"cell {index} of {notebook.name} has stored outputs"
             assert cell["execution_count"] is None, f"cell {index} of {notebook.name} was run"
 
 
-@pytest.mark.parametrize("notebook", NOTEBOOKS, ids=lambda path: path.name)
-def test_notebook_runs(notebook, executed):
+@pytest.mark.parametrize("notebook", EXPECTED, ids=lambda path: path.name)
+def test_notebook_runs_in_its_folder(notebook, executed):
+    before = sorted(path.name for path in NOTEBOOK_DIR.iterdir())
     run = executed(notebook)
-    n_code = sum(cell["cell_type"] == "code" for cell in run["document"]["cells"])
-    assert len(run["printed"]) == n_code
+    for index, cell in enumerate(run["document"].cells):
+        if cell.cell_type == "code":
+            errors = [out for out in cell.outputs if out["output_type"] == "error"]
+            assert not errors, f"cell {index} of {notebook.name}: {errors}"
+    # Executed here or by an earlier test, the notebook wrote nothing beside itself.
+    assert sorted(path.name for path in NOTEBOOK_DIR.iterdir()) == before
+    # Its introduction names the files it writes; they are in its folder.
+    written = {path.name for path in run["folder"].iterdir()}
+    assert f"{notebook.stem}.json" in written
 
 
-# ---------------------------------------------------------------------------- the quick start
-def test_quickstart_example1_is_the_shell_command(quickstart, cli_example1):
-    runs = quickstart["namespace"]["results"]
-    assert sorted(runs) == sorted(cli_example1)
-    for p1, result in runs.items():
-        _assert_same_run(result, cli_example1[p1], f"Example 1, P1 = {p1:g}")
+# ---------------------------------------------------------------------------- 01: Example 1
+def test_pendulum_runs_are_the_shell_command(pendulum, cli_example1):
+    mine = _load_runs(pendulum["folder"], "example1_p1-*.npz")
+    theirs = _load_runs(cli_example1, "example1_p1-*.npz")
+    assert sorted(mine) == sorted(theirs) and len(mine) == 3
+    for name in mine:
+        _assert_same_run(mine[name], theirs[name], name)
+        assert mine[name].settings["observer"] == theirs[name].settings["observer"], name
 
 
-def test_quickstart_ur5_is_the_shell_command(quickstart, cli_ur5):
-    saved = flexobs.load_result(quickstart["folder"] / "ur5_run.npz")
-    in_memory = quickstart["namespace"]["result"]
-    np.testing.assert_array_equal(saved.x, in_memory.x)  # the file holds the run exactly
-    np.testing.assert_array_equal(saved.x_hat, in_memory.x_hat)
-    assert saved.robot["fingerprint"] == cli_ur5.robot["fingerprint"]  # robot, K and B3
-    np.testing.assert_array_equal(saved.robot["stiffness"], cli_ur5.robot["stiffness"])
-    np.testing.assert_array_equal(saved.robot["rotor_inertia"], cli_ur5.robot["rotor_inertia"])
-    assert saved.settings["observer"] == cli_ur5.settings["observer"]  # gains and qd(t)
-    assert saved.settings["controller"] == cli_ur5.settings["controller"]
-    for name in ("t_final", "sample_time", "rtol", "atol", "feedback"):
-        assert saved.settings[name] == cli_ur5.settings[name], name
-    assert saved.stats["method"] == cli_ur5.stats["method"]
-    _assert_same_run(saved, cli_ur5, "UR5")
+def test_pendulum_summary_is_the_commands(pendulum, cli_example1):
+    """The notebook's norms and rates against the command's summary.json."""
+    import json
+
+    summary = json.loads((cli_example1 / "summary.json").read_text(encoding="utf-8"))
+    theirs = {re.search(rf"P1 = ({NUMBER})", entry["label"])[1]: entry for entry in summary}
+    mine = pendulum["key"]["runs"]
+    assert sorted(mine) == sorted(theirs)
+    for p1, numbers in mine.items():
+        for name in ("rate", "rate_link", "rate_motor"):
+            # reason at SAME_NUMBER_RTOL
+            assert numbers[name] == pytest.approx(theirs[p1][name], rel=SAME_NUMBER_RTOL)
+        for time, value in numbers["norm_at"].items():
+            assert value == pytest.approx(theirs[p1]["norm_at"][time], rel=SAME_NUMBER_RTOL)
 
 
-def test_quickstart_example1_table(quickstart, cli_example1):
-    """Every cell of the Example 1 table against the command-line runs."""
-    text = _markdown_cell(quickstart["document"], "## Example 1")
-    rows = [
-        [cell.strip() for cell in line.strip().strip("|").split("|")]
-        for line in text.splitlines()
-        if line.startswith("|")
-    ]
-    header, body = rows[0], rows[2:]  # rows[1] is the alignment row
-    assert header[0] == "P1"
-    assert sorted(float(row[0]) for row in body) == sorted(cli_example1), "a row per P1 run"
-    blocks = {"‖x̃‖": slice(0, 4), "‖(x̃1, x̃2)‖": slice(0, 2), "‖(x̃3, x̃4)‖": slice(2, 4)}
-    checked = 0
-    for row in body:
-        result = cli_example1[float(row[0])]
-        for column, claimed in zip(header[1:], row[1:], strict=True):
-            what = f"P1 = {row[0]}, {column}"
-            if at := re.fullmatch(rf"(‖.+‖) at t = ({NUMBER}) s", column):
-                actual = _norm(result, blocks[at[1]], float(at[2]))
-                _check_value_claim(claimed, actual, what)
-            elif below := re.fullmatch(rf"‖x̃‖ < ({NUMBER}) from t =", column):
-                time = re.fullmatch(rf"({NUMBER}) s", claimed)
-                assert time, f"{what}: {claimed!r} is not a time"
-                _check_time_claim(time[1], _settles_below(result, float(below[1])), what)
-            else:
-                raise AssertionError(f"the test cannot read the column {column!r}")
-            checked += 1
-    assert checked == 12
+def test_pendulum_printed_lines_are_the_key_numbers(pendulum):
+    printed = "".join(pendulum["printed"])
+    lines = re.findall(
+        rf"P1 = +({NUMBER}): ‖x̃‖ = ({NUMBER}) at 0 s, ({NUMBER}) at 1 s, ({NUMBER}) at 5 s, "
+        rf"({NUMBER}) at 10 s; rates \[1/s\]: ‖x̃‖ ({NUMBER}), link ({NUMBER}), motor ({NUMBER})",
+        printed,
+    )
+    assert len(lines) == 3, printed
+    for p1, *values in lines:
+        numbers = pendulum["key"]["runs"][p1]
+        expected = [numbers["norm_at"][t] for t in ("0", "1", "5", "10")]
+        expected += [numbers["rate"], numbers["rate_link"], numbers["rate_motor"]]
+        for text, value in zip(values, expected, strict=True):
+            assert agrees_to_digits(text, value, 4 if "e" in text else len(text) - 1), (p1, text)
 
 
-def test_quickstart_example1_prose(quickstart, cli_example1):
-    text = " ".join(_markdown_cell(quickstart["document"], "## Example 1").split())
-    # "A larger P1 speeds up the link part of the error (x̃1, x̃2)": at 1 s and at 5 s.
-    assert "A larger P1 speeds up the link part of the error (x̃1, x̃2)" in text
-    ordered = [cli_example1[p1] for p1 in sorted(cli_example1)]
-    for time in (1.0, 5.0):
-        link = [_norm(result, slice(0, 2), time) for result in ordered]
-        assert all(np.diff(link) < 0), f"link errors at t = {time} s for P1 ascending: {link}"
-    # "the motor part (x̃3, x̃4) does not depend on P1", sample by sample.
-    assert "the motor part (x̃3, x̃4) does not depend on P1" in text
-    motor = [result.x[:, 2:] - result.x_hat[:, 2:] for result in ordered]
+def test_pendulum_model(pendulum):
+    """The model's numbers against the bundled files and an independent h = ½ m g l sin q1."""
+    robot = flexobs.models.elastic_pendulum()
+    model = pendulum["key"]["model"]
+    assert model["K"] == robot.K[0, 0] == 100.0  # the elastic-parameter file
+    assert model["B3"] == robot.B3[0, 0] == 0.02
+    assert model["B1"] == pytest.approx(0.4, rel=1e-12)  # J_L of the URDF, rounding only
+    # m = 1 kg, l = 1 m, g = 9.81 m/s² (README): h(π/2) = ½ m g l.
+    assert model["h_at_half_pi"] == pytest.approx(0.5 * 1.0 * 9.81 * 1.0, rel=1e-12)
+    printed = pendulum["printed"][1]
+    assert "differences from the model built from the URDF path: []" in printed
+
+
+def test_pendulum_gains_cell(pendulum):
+    """The gains' prose and printed (17) against the presets and an independent (17)."""
+    text = prose(pendulum["document"], "## 2.")
+    assert "k1 = 100, k2 = 10, P3 = P4 = H11 = H32 = 1, H31 = 0 and P1 = H21 = p1" in text
+    for p1 in (1.0, 10.0, 30.0):
+        described = flexobs.ObserverGains.example1(p1)
+        assert (described.k1, described.k2) == (100.0, 10.0)
+        assert (described.P3, described.P4, described.H11, described.H32) == (1, 1, 1, 1)
+        assert (described.H31, described.P1) == (0, p1)
+    lines = re.findall(
+        rf"P1 = ({NUMBER}): k1 = ({NUMBER}), k2 = ({NUMBER}), H12 = ({NUMBER}), "
+        rf"H21 = ({NUMBER}), H22 = ({NUMBER}), H42 = ({NUMBER}), Q1 = ({NUMBER}), "
+        rf"Q2 = ({NUMBER})",
+        pendulum["printed"][2],
+    )
+    assert len(lines) == 3
+    K, B3, k1, k2, P3, P4, H11, H31, H32 = 100.0, 0.02, 100.0, 10.0, 1.0, 1.0, 1.0, 0.0, 1.0
+    for p1, *values in lines:
+        p1 = float(p1)
+        expected = [
+            k1,
+            k2,
+            -H31 * P3 / p1,  # H12 = -P1⁻¹ H31ᵀ P3
+            p1,  # H21 = P1
+            K,  # H22 = K
+            P3 / P4 - K / B3,  # H42 = P4⁻¹ P3 − B3⁻¹ K
+            2 * H11 * p1,  # Q1 = H11ᵀ P1 + P1 H11
+            2 * H32 * P3,  # Q2
+        ]
+        assert [float(value) for value in values] == pytest.approx(expected, rel=1e-12)
+    assert "refused: condition (22) violated: Q1" in pendulum["printed"][2]
+
+
+def test_pendulum_simulation_prose(pendulum, cli_example1):
+    text = prose(pendulum["document"], "## 3.")
+    runs = _load_runs(cli_example1, "example1_p1-*.npz")
+    reference = flexobs.SigmoidReference([1.0])
+    for result in runs.values():
+        t = result.t
+        qd = np.array([reference.evaluate(time)[0, 0] for time in t[::50]])
+        # "qd(t) = 1 − 2/(1 + eᵗ) = tanh(t/2)"
+        np.testing.assert_allclose(qd, 1 - 2 / (1 + np.exp(t[::50])), rtol=0, atol=1e-14)
+        np.testing.assert_allclose(qd, np.tanh(t[::50] / 2), rtol=0, atol=1e-14)
+        for name in ("q1", "q1_dot", "q2", "q2_dot"):  # "the arm at rest at q = 0"
+            np.testing.assert_array_equal(getattr(result, name)[0], 0.0, err_msg=name)
+        assert result.error[0, 1, 0] == pytest.approx(-0.51, abs=1e-15)  # "x̃2(0) = −0.51"
+        assert result.t[-1] == 10.0  # "10 s"
+        assert result.settings["feedback"] == "state"  # "fed the true state"
+    assert "x̃2(0) = −0.51" in text and "10 s" in text
+
+
+def test_pendulum_p1_claims(pendulum, cli_example1):
+    """§4-§5: atol; larger P1, faster link error; motor part independent of P1; at 5 s."""
+    errors_text = prose(pendulum["document"], "## 4.")
+    assert "`atol` = 1e-10" in errors_text
+    runs = _load_runs(cli_example1, "example1_p1-*.npz")
+    assert {result.settings["atol"] for result in runs.values()} == {1e-10}
+
+    text = prose(pendulum["document"], "## 5.")
+    assert "a larger P1 makes the link error converge faster" in text
+    effect = pendulum["key"]["p1_effect"]
+    p1_values = sorted(effect, key=float)
+    fitted = [effect[p1]["fitted"] for p1 in p1_values]
+    assert fitted == sorted(fitted) and len(set(fitted)) == 3
+    for p1 in p1_values:
+        # The slowest eigenvalue of [[-1, 1], [-P1 / J_L, -k1]], computed here independently:
+        # λ = (k1 + 1)/2 − sqrt(((k1 − 1)/2)² − P1/J_L).
+        slowest = (101.0 / 2) - math.sqrt((99.0 / 2) ** 2 - float(p1) / 0.4)
+        assert effect[p1]["eigenvalue"] == pytest.approx(slowest, rel=1e-12)
+        # A least-squares fit over t >= 0.5 s, where the fast mode (rate ~100) has died out:
+        # the slow eigenvalue to within 1 %.
+        assert effect[p1]["fitted"] == pytest.approx(slowest, rel=1e-2)
+
+    assert "The motor part (x̃3, x̃4) does not depend on P1 at all" in text
+    ordered = [runs[f"example1_p1-{p1}.npz"] for p1 in p1_values]
+    motor = [result.error[:, 2:] for result in ordered]
     for other in motor[1:]:
         # Separate runs with their own steps: they agree to the integrator's global error, a
         # few rtol = 1e-8 on states of order 1, not to rounding.
         np.testing.assert_allclose(other, motor[0], rtol=0, atol=1e-7)
 
-
-def test_quickstart_ur5_sentence(quickstart, cli_ur5):
-    """The figures of the UR5 prose against the command-line run."""
-    cell = _markdown_cell(quickstart["document"], "## The observer on your own robot")
-    text = " ".join(cell.split())  # sentences may wrap
-    start = re.findall(rf"‖x̃‖ starts at ({NUMBER})", text)
-    crossings = re.findall(rf"below ({NUMBER}) within ({NUMBER}) s", text)
-    values = re.findall(rf"is ({NUMBER}) at t = ({NUMBER}) s", text)
-    assert len(start) == 1 and crossings and values, "the UR5 claims are no longer readable"
-    _check_value_claim(start[0], cli_ur5.error_norm[0], "‖x̃‖ at t = 0")
-    for level, time in crossings:
-        _check_time_claim(time, _settles_below(cli_ur5, float(level)), f"below {level}")
-    for value, time in values:
-        _check_value_claim(value, _norm(cli_ur5, slice(0, 4), float(time)), f"at t = {time} s")
-    # "The slowest part is the motor position error x̃3": over the second half of the run its
-    # norm is above that of each other block.
-    assert "slowest part is the motor position error x̃3" in text
-    late = cli_ur5.t >= cli_ur5.t[-1] / 2
-    norms = np.linalg.norm(cli_ur5.x[late] - cli_ur5.x_hat[late], axis=2)  # (N, 4)
-    assert np.all(np.argmax(norms, axis=1) == 2)
+    assert "for P1 = 30 it is most of what is left of x̃ at t = 5 s" in text
+    at_5 = ordered[-1].error[_sample(ordered[-1], 5.0)]
+    link, motor_part = np.linalg.norm(at_5[:2]), np.linalg.norm(at_5[2:])
+    assert motor_part > link
+    assert effect["30"]["link_at_5"] == pytest.approx(link, rel=1e-6)  # SAME_NUMBER_RTOL
+    assert effect["30"]["motor_at_5"] == pytest.approx(motor_part, rel=1e-6)
 
 
-def test_quickstart_printed_numbers(quickstart, cli_example1):
-    printed = "".join(quickstart["printed"])
-    # Example 1: one line per run, against the command-line runs.
-    lines = re.findall(
-        rf"P1 = ({NUMBER}): ‖x̃‖ = ({NUMBER}) at t = 1 s, ({NUMBER}) at t = ({NUMBER}) s, "
-        rf"below 1e-4 from t = ({NUMBER}) s",
-        printed,
+# ---------------------------------------------------------------------------- 02: PUMA 560
+def test_puma_runs_are_the_shell_command(puma, cli_example2):
+    mine = _load_runs(puma["folder"], "example2_case*.npz")
+    theirs = _load_runs(cli_example2, "example2_case*.npz")
+    assert sorted(mine) == sorted(theirs) and len(mine) == 3
+    for name in mine:
+        _assert_same_run(mine[name], theirs[name], name)
+
+
+def test_puma_summary_is_the_commands(puma, cli_example2):
+    import json
+
+    summary = json.loads((cli_example2 / "summary.json").read_text(encoding="utf-8"))
+    theirs = {re.search(r"case (\d)", entry["label"])[1]: entry for entry in summary}
+    mine = puma["key"]["runs"]
+    assert sorted(mine) == sorted(theirs) == ["1", "2", "3"]
+    for case, numbers in mine.items():
+        # reason at SAME_NUMBER_RTOL
+        assert numbers["rate"] == pytest.approx(theirs[case]["rate"], rel=SAME_NUMBER_RTOL)
+        joints = theirs[case]["rate_joints"]
+        assert numbers["rate_link2"] == pytest.approx(joints["1"], rel=SAME_NUMBER_RTOL)
+        assert numbers["rate_link3"] == pytest.approx(joints["2"], rel=SAME_NUMBER_RTOL)
+        for time, value in numbers["norm_at"].items():
+            assert value == pytest.approx(theirs[case]["norm_at"][time], rel=SAME_NUMBER_RTOL)
+
+
+def test_puma_model_and_modes(puma):
+    """K and B3 from the file; the modes against the file's own independent computation."""
+    robot = flexobs.models.puma560()
+    model = puma["key"]["model"]
+    assert model["K"] == np.diag(robot.K).tolist()
+    assert model["B3"] == np.diag(robot.B3).tolist()
+    # puma560.elastic.toml states its modes at q = 0, computed with scipy.linalg.eigh (a
+    # symmetric generalised solver; the notebook uses a plain eigenvalue solve): to the 0.01 Hz
+    # it writes.
+    parameters = (NOTEBOOK_DIR.parent / "urdf" / "puma560.elastic.toml").read_text("utf-8")
+    line = next(line for line in parameters.splitlines() if re.search(r"Hz \[1\]", line))
+    stated = [float(value) for value in re.findall(rf"({NUMBER}) Hz", line)]
+    assert len(stated) == len(model["modes_hz"]) == 6
+    np.testing.assert_allclose(model["modes_hz"], stated, rtol=0, atol=0.005 * (1 + 1e-9))
+    assert "stiffness" in puma["printed"][1] and "[joints.joint1]" in puma["printed"][1]
+
+
+def test_puma_cases_prose(puma, cli_example2):
+    text = prose(puma["document"], "## 2.")
+    assert (
+        "k1 = 100, k2 = 10, P3 = P4 = H11 = I, H31 = 0 and P1 = diag(1, p1, p2, 1, 1, 1), "
+        "H32 = diag(1, p3, p4, 1, 1, 1)" in text
     )
-    assert sorted(float(line[0]) for line in lines) == sorted(cli_example1)
-    for p1, at_1, at_end, t_end, settled in lines:
-        result = cli_example1[float(p1)]
-        _check_value_claim(at_1, _norm(result, slice(0, 4), 1.0), f"printed, P1 = {p1}, t = 1")
-        assert float(t_end) == result.t[-1]
-        _check_value_claim(at_end, _norm(result, slice(0, 4), result.t[-1]), f"P1 = {p1}, end")
-        _check_value_claim(settled, _settles_below(result, 1e-4), f"printed, P1 = {p1}")
-    # The UR5 line, against the saved file.
-    saved = flexobs.load_result(quickstart["folder"] / "ur5_run.npz")
+    runs = _load_runs(cli_example2, "example2_case*.npz")
+    printed = puma["printed"][2]
+    for case in (1, 2, 3):
+        p1, p2, p3, p4 = EXAMPLE2_CASES[case]
+        gains = flexobs.ObserverGains.example2(case)
+        assert (gains.k1, gains.k2, gains.P3, gains.P4, gains.H11, gains.H31) == (
+            100.0, 10.0, 1.0, 1.0, 1.0, 0.0,
+        )  # fmt: skip
+        np.testing.assert_array_equal(gains.P1, [1, p1, p2, 1, 1, 1])
+        np.testing.assert_array_equal(gains.H32, [1, p3, p4, 1, 1, 1])
+        assert f"case {case}: (p1, p2, p3, p4) = {EXAMPLE2_CASES[case]}" in printed
+        result = runs[f"example2_case{case}.npz"]
+        for name in ("q1", "q1_dot", "q2", "q2_dot"):  # "at rest at q = 0"
+            np.testing.assert_array_equal(getattr(result, name)[0], 0.0, err_msg=name)
+        assert result.t[-1] == 10.0
+        # "x̂2(0) = x̂4(0) = 0.01 on links 2 and 3 in the error coordinates (6)"
+        x_hat_error_coordinates = result.x_hat[0]
+        np.testing.assert_allclose(x_hat_error_coordinates[[1, 3]][:, [1, 2]], 0.01, atol=1e-15)
+        np.testing.assert_array_equal(x_hat_error_coordinates[[1, 3]][:, [0, 3, 4, 5]], 0.0)
+
+
+def test_puma_figures_prose(puma):
+    text = prose(puma["document"], "## 3.")
+    assert "From case 1 to case 3 both links converge faster" in text
+    runs = puma["key"]["runs"]
+    for name in ("rate_link2", "rate_link3"):
+        rates = [runs[case][name] for case in ("1", "2", "3")]
+        assert rates[0] < rates[1] < rates[2], (name, rates)
+    # "below about 1e-18 (the square of ten times the integrator's absolute tolerance)"
+    assert "below about 1e-18 (the square of ten times the integrator's absolute tolerance)" in text
+    saved = flexobs.load_result(puma["folder"] / "example2_case1.npz")
+    assert (10 * saved.settings["atol"]) ** 2 == pytest.approx(1e-18, rel=1e-12)
+
+
+@pytest.fixture(scope="module")
+def puma_cli_replay(puma):
+    """``flexobs replay`` as the notebook's markdown gives it, on the notebook's result file."""
+    arguments = shell_command(markdown_cell(puma["document"], "## 4."), "replay")
+    folder = puma["folder"] / "cli_replay"
+    folder.mkdir()
+    result_file = arguments[1]  # after the subcommand
+    (folder / result_file).write_bytes((puma["folder"] / result_file).read_bytes())
+    stdout = run_cli(arguments, folder)
+    return folder / option(arguments, "--html"), stdout
+
+
+def test_puma_replay_page(puma, puma_cli_replay):
+    cli_page, stdout = puma_cli_replay
+    replay = puma["key"]["replay"]
+    page = puma["folder"] / replay["page"]
+    assert page.name == cli_page.name
+    # meshcat gives every object a fresh uuid1, so the pages differ in those bytes only: the
+    # same scene, frames and playback make pages of the same length to the byte.
+    assert page.stat().st_size == cli_page.stat().st_size == replay["bytes"]
+    frames = re.search(r"(\d+) frames", stdout)
+    assert frames and int(frames[1]) == replay["frames"]
+    assert replay["time_span"] == [0.0, 10.0]
+    text = prose(puma["document"], "## 4.")
+    assert "`error_gain=20`" in text and "10 frames per second" in text
+    arguments = shell_command(markdown_cell(puma["document"], "## 4."), "replay")
+    assert option(arguments, "--fps") == "10" and option(arguments, "--error-gain") == "20"
+    assert replay["frames"] == 101  # 10 s at 10 frames/s, both ends
     line = re.search(
-        rf"‖x̃‖ = ({NUMBER}) at t = 0 s, ({NUMBER}) at t = ({NUMBER}) s \((\w+), (\d+) "
-        r"right-hand-side evaluations\)",
-        printed,
+        rf"wrote {page.name} \(({NUMBER}) MB, (\d+) frames\)", "".join(puma["printed"])
     )
-    assert line, f"the UR5 line is missing from the printed output:\n{printed}"
-    error = saved.x - saved.x_hat
-    _check_value_claim(line[1], float(np.sqrt(np.sum(error[0] ** 2))), "printed, UR5, t = 0")
-    _check_value_claim(line[2], float(np.sqrt(np.sum(error[-1] ** 2))), "printed, UR5, end")
-    assert float(line[3]) == saved.t[-1]
-    assert line[4] == saved.stats["method"]
-    assert int(line[5]) == saved.stats["rhs_evaluations"]
+    assert line and float(line[1]) == pytest.approx(replay["bytes"] / 1e6, abs=0.005)
+    assert int(line[2]) == replay["frames"]
 
 
-def test_quickstart_replays_the_saved_file(quickstart):
-    scene = quickstart["namespace"]["scene"]
-    page = quickstart["folder"] / "ur5_run.html"
-    assert scene.html_path is not None
-    assert (quickstart["folder"] / scene.html_path).resolve() == page.resolve()
-    assert scene.robot_name == "ur5"
-    assert scene.time_span == (0.0, 3.0)
-    assert page.read_text(encoding="utf-8").lstrip().lower().startswith("<!doctype html")
-    # What replay printed: the page's size and frame count.
-    line = re.search(
-        rf"wrote ur5_run.html \(({NUMBER}) MB, (\d+) frames\)", quickstart["printed"][-1]
+def test_puma_replay_shows_inline_offline(puma):
+    """The scene's cell displays the page itself (an iframe's srcdoc), fetching nothing."""
+    cells = [cell for cell in puma["document"].cells if cell.cell_type == "code"]
+    replay_cell = next(cell for cell in cells if "flexobs.replay(" in cell.source)
+    shown = [out for out in replay_cell.outputs if out["output_type"] == "execute_result"]
+    assert len(shown) == 1
+    html = shown[0]["data"]["text/html"]
+    assert "<iframe srcdoc=" in html
+    assert 'src="http' not in html  # no server, no address
+    assert len(html) > 0.9 * puma["key"]["replay"]["bytes"]  # the whole page, escaped
+
+
+# ---------------------------------------------------------------------------- 03: own robot
+@pytest.fixture(scope="module")
+def cli_own_robot(own_robot, tmp_path_factory):
+    """The notebook's commands in a folder of their own, from its elastic and sensor files."""
+    document = own_robot["document"]
+    folder = tmp_path_factory.mktemp("cli_own_robot")
+    for name in ("ur5.elastic.toml", "sensors.toml"):
+        (folder / name).write_bytes((own_robot["folder"] / name).read_bytes())
+    run_cli(shell_command(markdown_cell(document, "## 2."), "simulate"), folder)
+    printed = {}
+    for heading in ("## 3.", "## 5."):
+        for arguments in shell_commands(markdown_cell(document, heading), "estimate"):
+            printed[Path(option(arguments, "--out")).stem] = run_cli(arguments, folder)
+    return folder, printed
+
+
+def _per_joint_rms(stdout: str, robot) -> tuple[list[str], list[str]]:
+    rows = dict(
+        (match[0], (match[1], match[2]))
+        for match in re.findall(rf"^\s+(\S+)\s+({NUMBER})\s+({NUMBER})$", stdout, re.MULTILINE)
     )
-    assert line, quickstart["printed"][-1]
-    _check_value_claim(line[1], page.stat().st_size / 1e6, "printed page size [MB]")
-    assert int(line[2]) == scene.n_frames
+    assert sorted(rows) == sorted(robot.joint_names), stdout
+    return [rows[name][0] for name in robot.joint_names], [rows[n][1] for n in robot.joint_names]
+
+
+def test_own_robot_log_is_the_commands(own_robot, cli_own_robot):
+    folder, _ = cli_own_robot
+    robot = flexobs.models.load("ur5", parameters_file=folder / "ur5.elastic.toml")
+    for name in ("ur5.csv", "ur5_truth.csv"):
+        mine = own_robot["folder"] / name
+        theirs = folder / name
+        if name == "ur5.csv":
+            a, b = (
+                flexobs.read_log(mine, robot.joint_names),
+                flexobs.read_log(theirs, robot.joint_names),
+            )
+            for field in ("t", "y1", "y2", "u", "qd"):
+                np.testing.assert_allclose(
+                    getattr(a, field), getattr(b, field), rtol=0, atol=SAME_RUN_ATOL
+                )
+        else:
+            t_a, x_a = flexobs.read_estimates(mine, robot.joint_names)
+            t_b, x_b = flexobs.read_estimates(theirs, robot.joint_names)
+            np.testing.assert_array_equal(t_a, t_b)
+            np.testing.assert_allclose(x_a, x_b, rtol=0, atol=SAME_RUN_ATOL)
+
+
+def test_own_robot_estimates_are_the_commands(own_robot, cli_own_robot):
+    """Each estimate file of the notebook against the command's on the command's own log."""
+    folder, printed = cli_own_robot
+    robot = flexobs.models.load("ur5", parameters_file=folder / "ur5.elastic.toml")
+    assert sorted(printed) == sorted(
+        ["observer_paper_cli", "observer_designed", "finite_difference", "ekf"]
+    )
+    t_true, x_true = flexobs.read_estimates(folder / "ur5_truth.csv", robot.joint_names)
+    for stem, stdout in printed.items():
+        label = "observer_paper" if stem == "observer_paper_cli" else stem
+        mine = flexobs.read_estimates(own_robot["folder"] / f"{label}.csv", robot.joint_names)
+        theirs = flexobs.read_estimates(folder / f"{stem}.csv", robot.joint_names)
+        np.testing.assert_array_equal(mine[0], theirs[0])
+        # The same estimator on equal logs (previous test): equal to rounding.
+        np.testing.assert_allclose(mine[1], theirs[1], rtol=0, atol=SAME_RUN_ATOL)
+        # The per-joint RMS the command prints (4 significant digits) against the notebook's.
+        errors = own_robot["key"]["errors"][label]
+        link, motor = _per_joint_rms(stdout, robot)
+        for text, value in zip(
+            link + motor, errors["link_rms_per_joint"] + errors["motor_rms_per_joint"], strict=True
+        ):
+            assert agrees_to_digits(text, value, 4), (label, text, value)
+        # And the notebook's table against the command's files, recomputed here.
+        recomputed = velocity_errors(t_true, theirs[1], x_true, skip=0.5)
+        for name in ("link_rms", "link_peak", "motor_rms", "motor_peak"):
+            assert errors[name] == pytest.approx(recomputed[name], rel=1e-9), (label, name)
+
+
+def test_own_robot_python_equals_the_command(own_robot):
+    assert own_robot["key"]["cli_python_difference"] == 0.0
+    printed = "".join(own_robot["printed"])
+    assert "largest difference between the two estimate files: 0.0e+00" in printed
+
+
+def test_own_robot_design(own_robot, cli_own_robot):
+    """§4: the design's rate and step; ``--gains auto`` designs the same gains for that step."""
+    _, printed = cli_own_robot
+    text = prose(own_robot["document"], "## 4.")
+    design = own_robot["key"]["design"]
+    assert "a decay rate of at least 2 1/s" in text
+    assert design["rate"] >= 2.0
+    assert '`method="exponential"`' in text and design["method"] == "exponential"
+    used = re.search(
+        rf"gains designed for sensors.toml \(k1 ({NUMBER}), (\w+) step\)",
+        printed["observer_designed"],
+    )
+    assert used, printed["observer_designed"]
+    assert float(used[1]) == pytest.approx(design["k1"], rel=5e-6)  # printed with %g
+    assert used[2] == design["method"]
+    # The estimate files of the two are equal (test_own_robot_estimates_are_the_commands).
+    # The design predicts a lower RMS than the paper's gains on every joint.
+    assert all(
+        new < old
+        for new, old in zip(
+            design["predicted_link_rms_designed"], design["predicted_link_rms_paper"], strict=True
+        )
+    )
+
+
+def test_own_robot_prose(own_robot, cli_own_robot):
+    folder, _ = cli_own_robot
+    document = own_robot["document"]
+    sensors = flexobs.Sensors.from_toml(folder / "sensors.toml")
+    text = prose(document, "## 2.")
+    assert "1 kHz, 14-bit link encoders, 17-bit motor encoders behind a 100:1 gear" in text
+    assert sensors.sample_rate == 1000.0
+    joint = sensors.default
+    assert (joint.link_counts, joint.motor_counts, joint.gear_ratio) == (2**14, 2**17, 100.0)
+    assert (joint.link_noise, joint.motor_noise, joint.torque_noise) == (0.0, 0.0, 0.0)
+    assert "qd = 0.4 tanh(t/2) rad on every joint for 2 s from rest" in text
+    robot = flexobs.models.load("ur5", parameters_file=folder / "ur5.elastic.toml")
+    t, x = flexobs.read_estimates(folder / "ur5_truth.csv", robot.joint_names)
+    assert t[-1] == pytest.approx(2.0, abs=1e-12)
+    np.testing.assert_array_equal(x[0, [1, 3]], 0.0)  # from rest
+    log = flexobs.read_log(folder / "ur5.csv", robot.joint_names)
+    np.testing.assert_allclose(log.qd, 0.4 * np.tanh(log.t / 2)[:, None] * np.ones(6), atol=1e-12)
+    # §5: "the table ... decides the ranking": the printed ranking is the table's order.
+    errors = own_robot["key"]["errors"]
+    assert own_robot["key"]["link_ranking"] == sorted(errors, key=lambda k: errors[k]["link_rms"])
+    assert "20 Hz low-pass, the default" in prose(document, "## 5.")
+    assert flexobs.FiniteDifference(robot).describe()["cutoff"] == [20.0] * robot.nv
