@@ -56,8 +56,9 @@ _SEED_WORDS = re.compile(r"seed|Generator|rng", re.IGNORECASE)
 _CALLABLE_WORDS = re.compile(r"callable", re.IGNORECASE)
 # A mapping whose values are not numbers ("dict of int to str") is no number either.
 _NON_NUMERIC_MAPPING = re.compile(r"^(dict|mapping)\b.*\bto\s+(str|bool|path)", re.IGNORECASE)
-# A unit: a bracketed group not written as an index (``x[0]``, ``a[i]``).
-_UNIT = re.compile(r"(?<![\w\]\)])\[[^\[\]\n]+\]")
+# A unit: a bracketed group not written as an index (``x[0]``, ``a[i]``) nor inside a type's
+# subscript (``Callable[[float], None]``).
+_UNIT = re.compile(r"(?<![\w\]\)\[])\[[^\[\]\n]+\]")
 _SKIPPED_KINDS = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
 
 
