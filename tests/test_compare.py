@@ -542,5 +542,9 @@ def test_cli_gains_auto_designs_the_observer_rows_for_the_sensors(tmp_path, caps
     document = json.loads((out / "comparison.json").read_text())
     (row,) = document["rows"]
     case = comparison_case("pendulum")
-    design = flexobs.design_gains(case.robot, sensor_settings(case)["quantized"])
+    # designed for, and run with, the exponential step (gains "auto"'s default method)
+    design = flexobs.design_gains(case.robot, sensor_settings(case)["quantized"],
+                                  method="exponential")  # fmt: skip
     assert row["options"]["gains"] == design.gains.describe()
+    assert row["options"]["method"] == "exponential"
+    assert "exponential step" in row["parameter"]

@@ -236,9 +236,18 @@ def test_gains_auto_needs_the_sensors_and_designs_for_them(runs, tmp_path, capsy
     code = main(["estimate", "--robot", "elastic_pendulum", str(log), "--out", str(out),
                  "--gains", "auto", "--sensors", str(sensors_file)])  # fmt: skip
     assert code == 0
-    assert f"gains designed for {sensors_file}" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert f"gains designed for {sensors_file}" in printed
+    assert "exponential step" in printed  # auto designs for, and runs, the exponential step
     designed, _ = _rms_errors(out, truth, robot.joint_names)
     paper_out = tmp_path / "paper.csv"
     assert main(["estimate", "--robot", "elastic_pendulum", str(log), "--out", str(paper_out)]) == 0
     paper, _ = _rms_errors(paper_out, truth, robot.joint_names)
     assert designed[0] < 0.1 * paper[0], (designed, paper)  # measured 100 times smaller
+    # --method ab2 designs for the AB2 step instead, and still beats the paper's gains
+    ab2_out = tmp_path / "ab2.csv"
+    code = main(["estimate", "--robot", "elastic_pendulum", str(log), "--out", str(ab2_out),
+                 "--gains", "auto", "--sensors", str(sensors_file), "--method", "ab2"])  # fmt: skip
+    assert code == 0 and "ab2 step" in capsys.readouterr().out
+    ab2, _ = _rms_errors(ab2_out, truth, robot.joint_names)
+    assert ab2[0] < 0.1 * paper[0], (ab2, paper)

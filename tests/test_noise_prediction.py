@@ -25,28 +25,30 @@ def run(request):
     return request.param, robot, observer, sensor_run
 
 
-def _noise_response(robot, observer, sensor_run, sensors, seed):
+def _noise_response(robot, observer, sensor_run, sensors, seed, method="ab2"):
     """RMS per joint of (estimate from the sensors' readings) - (estimate from exact ones)."""
-    streaming = StreamingObserver.from_observer(observer)
+    streaming = StreamingObserver.from_observer(observer, method=method)
     t, q1, q2, u = sensor_run.t, sensor_run.x[:, 0], sensor_run.x[:, 2], sensor_run.u
     exact = streaming.run(t, q1, q2, u)
     y1, y2, u_read = sensors.measure(q1, q2, u, joint_names=robot.joint_names, seed=seed)
-    noisy = StreamingObserver.from_observer(observer).run(t, y1, y2, u_read)
+    noisy = StreamingObserver.from_observer(observer, method=method).run(t, y1, y2, u_read)
     late = t >= SKIP
     difference = noisy[late] - exact[late]
     return np.sqrt(np.mean(difference[:, 1] ** 2, axis=0)), np.sqrt(
         np.mean(difference[:, 3] ** 2, axis=0))  # fmt: skip
 
 
-def test_white_noise_is_predicted_within_a_third(run):
+@pytest.mark.parametrize("method", ["ab2", "exponential"])
+def test_white_noise_is_predicted_within_a_third(run, method):
     # Gaussian reading noise is exactly the white noise the prediction assumes; small enough
     # (1e-6 rad link, 1e-7 rad motor) that the observer stays linear. What is left: the
     # linearisation at the configurations of the run (every 100th sample) instead of along it,
-    # and the finite run (2000 samples per joint): measured ratios 0.8-1.2; allowed 0.67-1.5.
+    # and the finite run (2000 samples per joint): measured ratios 0.8-1.2 for either step;
+    # allowed 0.67-1.5.
     name, robot, observer, sensor_run = run
     sensors = Sensors(1000.0, default={"link_noise": 1e-6, "motor_noise": 1e-7})
-    link, motor = _noise_response(robot, observer, sensor_run, sensors, seed=5)
-    prediction = predict_error(robot, observer.gains, sensors,
+    link, motor = _noise_response(robot, observer, sensor_run, sensors, 5, method)
+    prediction = predict_error(robot, observer.gains, sensors, method=method,
                                configurations=sensor_run.x[::100, 0])  # fmt: skip
     for simulated, predicted in ((link, prediction.link_rms), (motor, prediction.motor_rms)):
         ratio = simulated / predicted
@@ -54,7 +56,8 @@ def test_white_noise_is_predicted_within_a_third(run):
         assert np.all((ratio > 0.67) & (ratio < 1.5)), ratio
 
 
-def test_quantization_is_predicted_on_joints_that_move_and_bounded_on_those_that_rest(run):
+@pytest.mark.parametrize("method", ["ab2", "exponential"])
+def test_quantization_is_predicted_on_joints_that_move_and_bounded_on_those_that_rest(run, method):
     # Quantization is white only while a joint crosses counts quickly. Measured ratios
     # (simulated / white prediction) on the moving joints (the pendulum; PUMA joints 2, 3):
     # 0.53-1.1 (the pendulum slows to a crawl as it settles, when its reading error freezes);
@@ -68,8 +71,8 @@ def test_quantization_is_predicted_on_joints_that_move_and_bounded_on_those_that
         sensors = Sensors.from_toml(
             flexobs.models.robot_urdf("puma560").with_name("puma560.sensors.toml"))  # fmt: skip
         moving = [1, 2]
-    link, motor = _noise_response(robot, observer, sensor_run, sensors, seed=5)
-    prediction = predict_error(robot, observer.gains, sensors,
+    link, motor = _noise_response(robot, observer, sensor_run, sensors, 5, method)
+    prediction = predict_error(robot, observer.gains, sensors, method=method,
                                configurations=sensor_run.x[::100, 0])  # fmt: skip
     for simulated, white, offset in (
         (link, prediction.link_rms, prediction.offset_link_rms),
@@ -81,7 +84,8 @@ def test_quantization_is_predicted_on_joints_that_move_and_bounded_on_those_that
         assert np.all(simulated < 1.5 * np.maximum(white, offset)), (simulated, white, offset)
 
 
-def test_offset_gains_are_the_steady_response_to_a_constant_encoder_offset():
+@pytest.mark.parametrize("method", ["ab2", "exponential"])
+def test_offset_gains_are_the_steady_response_to_a_constant_encoder_offset(method):
     # A PUMA at rest at q, its link encoder of joint 2 reading 1e-6 rad high: the sampled
     # observer settles (slowest mode 1 s⁻¹: 20 s) at velocity errors equal to the offset gains'
     # column times 1e-6, to 1e-4 (what is left of the transient after 20 s is e^-20 of it, and
@@ -90,8 +94,9 @@ def test_offset_gains_are_the_steady_response_to_a_constant_encoder_offset():
     robot, observer, *_ = example2_setup(1)
     q = np.array([0.1, -0.4, 0.6, 0.2, -0.3, 0.5])
     sensors = Sensors(1000.0)
-    prediction = predict_error(robot, observer.gains, sensors, configurations=q[None])
-    streaming = StreamingObserver(robot, observer.gains)
+    prediction = predict_error(robot, observer.gains, sensors, configurations=q[None],
+                               method=method)  # fmt: skip
+    streaming = StreamingObserver(robot, observer.gains, method=method)
     h, samples, offset = 1e-3, 20_000, 1e-6
     # The torque that holds the arm at rest at q: the springs carry gravity.
     q2 = q + np.linalg.solve(robot.K, robot.h(q))

@@ -81,7 +81,7 @@ def _errors(continuous_run, method, strides, jitter=None):
     return np.array(errors)
 
 
-@pytest.mark.parametrize("method", ["ab2", "rk4"])
+@pytest.mark.parametrize("method", ["ab2", "rk4", "exponential"])
 def test_streaming_observer_converges_to_the_continuous_one_at_second_order(continuous_run, method):
     # Periods 4, 2, 1, 0.5 ms. The controller's torque is a continuous signal here, so the
     # first-order torque hold is the faithful one. Both methods are second order: the
@@ -91,6 +91,15 @@ def test_streaming_observer_converges_to_the_continuous_one_at_second_order(cont
     errors = _errors(continuous_run, method, (16, 8, 4, 2))
     ratios = errors[:-1] / errors[1:]
     assert np.all((ratios > 3.5) & (ratios < 4.5)), (errors, ratios)
+
+
+def test_exponential_step_is_more_accurate_than_ab2_at_1ms(continuous_run):
+    # Largest velocity errors at 1 ms against the continuous observer, measured: Example 1
+    # link 3.2e-5 (AB2 2.5e-3), motor 2.0e-4 (9.8e-4); Example 2 link 5.3e-4 (3.6e-3), motor
+    # 1.3e-4 (6.2e-4): 4.6 to 77 times smaller. Asked: 3 times smaller on both velocities.
+    exponential = _errors(continuous_run, "exponential", (4,))[0]
+    ab2 = _errors(continuous_run, "ab2", (4,))[0]
+    assert np.all(exponential < ab2 / 3), (exponential, ab2)
 
 
 def test_uneven_sample_periods_keep_second_order(continuous_run):
@@ -125,7 +134,7 @@ def _ramp(n, samples, period):
     return velocity, t, positions
 
 
-@pytest.mark.parametrize("method", ["ab2", "rk4"])
+@pytest.mark.parametrize("method", ["ab2", "rk4", "exponential"])
 def test_ramp_of_constant_velocity_is_estimated_without_bias(method):
     robot = gantry()
     velocity, t, positions = _ramp(3, 3000, 1e-3)
@@ -292,7 +301,7 @@ BAD_SAMPLES = {
 }
 
 
-@pytest.mark.parametrize("method", ["ab2", "rk4"])
+@pytest.mark.parametrize("method", ["ab2", "rk4", "exponential"])
 @pytest.mark.parametrize("case", sorted(BAD_SAMPLES))
 def test_a_rejected_sample_leaves_the_state_exactly_as_it_was(method, case):
     first, second, samples = _twins(method)
@@ -304,8 +313,9 @@ def test_a_rejected_sample_leaves_the_state_exactly_as_it_was(method, case):
         np.testing.assert_array_equal(first.update(*sample).x, second.update(*sample).x)
 
 
-def test_a_diverged_estimate_is_refused_and_the_state_kept():
-    first, second, samples = _twins()
+@pytest.mark.parametrize("method", ["ab2", "exponential"])
+def test_a_diverged_estimate_is_refused_and_the_state_kept(method):
+    first, second, samples = _twins(method)
     huge = np.full(3, 1e200)  # finite, but the estimate overflows
     with pytest.raises(EstimationError, match="not finite"):
         first.update(samples[4][0], huge, huge, samples[4][3])
