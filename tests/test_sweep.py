@@ -240,14 +240,19 @@ def test_no_run_inside_a_certified_radius_fails():
     theory = pytest.importorskip("flexobs.theory")
     if not hasattr(theory, "certify"):
         pytest.skip("flexobs.theory.certify is not there yet")
-    for robot, k1 in (("pendulum", [30.0, 300.0]), ("puma560", [100.0])):
+    from flexobs.sweep.summary import certified_radii
+
+    for robot, k1 in (("pendulum", [30.0, 300.0]), ("puma560", [100.0, 1000.0])):
         plan = SweepPlan(robot, k1=k1, radii=[1e-3, 1e-2, 0.1, 1.0], directions=2, t_final=2.0)
         context = context_for(plan)
-        from flexobs.sweep.summary import certified_radii
-
+        radii = {
+            k: certified_radii(context.robot, context.gains_for(k), context.reference, 2.0)
+            for k in plan.k1
+        }
+        inside = 0
         for index in range(plan.size):
             k, radius, _ = plan.run(index)
-            radii = certified_radii(context.robot, context.gains_for(k), context.reference, 2.0)
-            inside = any(r is not None and h and radius < r for r, h, _ in radii.values())
-            if inside:
+            if any(r is not None and h and radius < r for r, h, _ in radii[k].values()):
+                inside += 1
                 assert context.run(index)["converged"], (robot, k, radius)
+        assert inside > 0  # the certificates cover some of the grid on both robots

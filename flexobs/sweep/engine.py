@@ -103,7 +103,12 @@ class SweepContext:
         self.controller = controller
         self.n = n = robot.nv
         self.x0 = x0
-        self.plant = PlantRun(robot, controller, x0, plan.t_final)
+        key = (plan.robot, plan.t_final)
+        self.plant = PlantRun(robot, controller, reference, x0, plan.t_final, _SOLUTIONS.get(key))
+        with _LOCK:
+            if key not in _SOLUTIONS:
+                _SOLUTIONS.clear()  # one plant run kept: the last robot and span asked for
+            _SOLUTIONS[key] = self.plant.solution
         self.directions = plan.direction_vectors(4 * n)
         self.times = np.linspace(0.0, plan.t_final, plan.samples)
         self.sample_reference = reference.evaluate_many(self.times)
@@ -132,13 +137,14 @@ class SweepContext:
             self._observers[k1] = Observer(self.robot, self.gains_for(k1), self.reference)
         return self._observers[k1]
 
-    def _error_coordinates(self, t: float, state: np.ndarray, out: np.ndarray) -> np.ndarray:
+    def _error_coordinates(self, t: float, state: np.ndarray, out: np.ndarray, terms=None):
         """x of (6) from the absolute plant state, into ``out`` (4 n,)."""
         n = self.n
-        reference = self.reference.evaluate(t)
+        if terms is None:
+            terms = self.plant.time_terms(t)  # (w, qd, qd', qd'')
         out[:] = state
-        out[:n] -= reference[0]
-        out[n : 2 * n] -= reference[1]
+        out[:n] -= terms[n : 2 * n]
+        out[n : 2 * n] -= terms[2 * n : 3 * n]
         return out
 
     # ------------------------------------------------------------------ one run
@@ -194,16 +200,17 @@ class SweepContext:
         state_into = self.plant.state_into
         derivative = observer.derivative_unchecked
         to_error = self._error_coordinates
+        time_terms = self.plant.time_terms
 
         def rhs(t, offset):
-            state_into(t, state, u, state_dot)
-            x = to_error(t, state, xi)
+            terms = time_terms(t)  # (w, qd, qd', qd'')
+            state_into(t, state, u, state_dot, terms)
+            x = to_error(t, state, xi, terms)
             np.add(x, offset, out=xi)  # ξ = x + δ
             derivative(t, xi, state[:n], state[2 * n : 3 * n], u, xi_dot)
-            reference = self.reference.evaluate(t)
             result = xi_dot - state_dot  # δ' = ξ' - x', x' of (6):
-            result[:n] += reference[1]  # x1' = q1' - qd'
-            result[n : 2 * n] += reference[2]  # x2' = q1'' - qd''
+            result[:n] += terms[2 * n : 3 * n]  # x1' = q1' - qd'
+            result[n : 2 * n] += terms[3 * n :]  # x2' = q1'' - qd''
             return result
 
         def jacobian(t, offset):
@@ -298,6 +305,9 @@ def _finite_or_none(value) -> float | None:
 
 
 _LOCK = threading.Lock()
+#: The plant run's dense output per (robot, t_final): plans that differ in their observer runs
+#: only (k1, radii, directions) share it.
+_SOLUTIONS: dict = {}
 #: Contexts of the current plan not in use; a worker process keeps them between tasks.
 _IDLE: dict[SweepPlan, list[SweepContext]] = {}
 

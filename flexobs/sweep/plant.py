@@ -11,6 +11,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..errors import SimulationError
+from ..simulation.time_terms import TimeTable
 
 __all__ = ["PlantRun", "PLANT_RTOL", "PLANT_ATOL"]
 
@@ -29,10 +30,15 @@ class PlantRun:
         The plant of model (1).
     controller : Controller
         Fed the true state (q1, q1', q2, q2').
+    reference : Reference
+        The reference qd(t) of the observer (tabulated with the controller's w(t)).
     x0 : array_like, shape (4 n,)
         Initial plant state (q1, q1', q2, q2') [rad, rad/s, rad, rad/s].
     t_final : float
         End time [s].
+    solution : scipy.integrate.OdeSolution, optional
+        The dense output of an earlier run of the same plant, controller, x0 and t_final, to
+        reuse (it is only read); None integrates.
 
     Attributes
     ----------
@@ -40,7 +46,7 @@ class PlantRun:
         Right-hand-side evaluations of the plant run.
     """
 
-    def __init__(self, robot, controller, x0, t_final: float) -> None:
+    def __init__(self, robot, controller, reference, x0, t_final: float, solution=None) -> None:
         self.robot = robot
         self.controller = controller
         self.n = n = robot.nv
@@ -51,21 +57,43 @@ class PlantRun:
             controller.torque(t, s[:n], s[n : 2 * n], s[2 * n : 3 * n], s[3 * n :], self._u)
             return robot.plant_derivative_unchecked(s, self._u, np.empty(4 * n))
 
-        solution = solve_ivp(
-            plant,
-            (0.0, self.t_final),
-            np.asarray(x0, dtype=float).reshape(-1),
-            method="DOP853",
-            rtol=PLANT_RTOL,
-            atol=PLANT_ATOL,
-            dense_output=True,
-        )
-        if solution.status != 0 or not np.all(np.isfinite(solution.y)):
-            raise SimulationError(f"the plant run of {robot.name!r} failed: {solution.message}")
-        self._dense = solution.sol
-        self.evaluations = int(solution.nfev)
+        if solution is None:
+            run = solve_ivp(
+                plant,
+                (0.0, self.t_final),
+                np.asarray(x0, dtype=float).reshape(-1),
+                method="DOP853",
+                rtol=PLANT_RTOL,
+                atol=PLANT_ATOL,
+                dense_output=True,
+            )
+            if run.status != 0 or not np.all(np.isfinite(run.y)):
+                raise SimulationError(f"the plant run of {robot.name!r} failed: {run.message}")
+            solution = run.sol
+            self.evaluations = int(run.nfev)
+        else:
+            self.evaluations = 0
+        #: The dense output of the plant run (read-only, shareable).
+        self.solution = solution
+        self._dense = solution
+        self.reference = reference
+        gain = controller.affine_gain()
+        self._gain = None if gain is None else np.asarray(gain, dtype=float)
+        self._time_values = np.zeros(4 * n)
+        self._table = TimeTable(self._exact_time_terms, 4 * n, self.t_final, block=n)
 
-    def state_into(self, t: float, state: np.ndarray, u: np.ndarray, state_dot: np.ndarray):
+    def _exact_time_terms(self, t: float, out: np.ndarray) -> None:
+        n = self.n
+        out[:n] = self.controller.torque_offset(t) if self._gain is not None else 0.0
+        out[n:] = self.reference.evaluate(t).reshape(-1)
+
+    def time_terms(self, t: float) -> np.ndarray:
+        """(w(t), qd, qd', qd'') at ``t`` [s], shape (4 n,): an internal buffer."""
+        return self._table.evaluate(t, self._time_values)
+
+    def state_into(
+        self, t: float, state: np.ndarray, u: np.ndarray, state_dot: np.ndarray, terms=None
+    ):
         """x(t) = (q1, q1', q2, q2'), u(t) and x'(t) from the plant (1), into the given arrays.
 
         Parameters
@@ -76,12 +104,18 @@ class PlantRun:
             Plant state [rad, rad/s, rad, rad/s] and its derivative [rad/s, rad/s², ...].
         u : numpy.ndarray, shape (n,)
             Motor torque [N·m].
+        terms : numpy.ndarray, shape (4 n,), optional
+            :meth:`time_terms` at ``t`` when the caller has them already.
         """
         n = self.n
         state[:] = self._dense(t)
-        self.controller.torque(
-            t, state[:n], state[n : 2 * n], state[2 * n : 3 * n], state[3 * n :], u
-        )
+        if self._gain is not None:  # u = w(t) - G x
+            np.dot(self._gain, state, out=u)
+            np.subtract((self.time_terms(t) if terms is None else terms)[:n], u, out=u)
+        else:
+            self.controller.torque(
+                t, state[:n], state[n : 2 * n], state[2 * n : 3 * n], state[3 * n :], u
+            )
         self.robot.plant_derivative_unchecked(state, u, state_dot)
 
     def states(self, t: np.ndarray) -> np.ndarray:
