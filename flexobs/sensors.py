@@ -3,7 +3,7 @@
 A :class:`Sensors` object describes what a real robot's controller reads at every sample
 t_k = k / sample_rate: the link positions y1 (link encoders), the motor positions y2 reflected
 to the link side (motor encoders, before the gearbox) and the motor torque u it logs. It is a
-Python object and a TOML file::
+Python object and a TOML file:
 
     # robot.sensors.toml
     sample_rate = 1000.0     # [Hz]

@@ -11,7 +11,8 @@ Every warning raised while importing the package and rendering it (pdoc's, and a
 warning) is printed and makes the build fail, and so does every cross-reference that pdoc
 cannot turn into a link: a Sphinx role (``:func:`name```) that names nothing documented (or,
 outside flexobs, nothing that imports), a Sphinx ``~`` shortening, which pdoc shows as it is, and
-a backquoted dotted ``flexobs.`` name that names nothing at all.
+a backquoted dotted ``flexobs.`` name that names nothing at all; so does a paragraph ending in
+reStructuredText's ``::`` (Markdown needs only the indentation of the block that follows).
 The exit status is 0 for a clean build and 1 otherwise.
 """
 
@@ -35,6 +36,10 @@ _DOTTED = r"(?<![`:\w])``?({}(?:\.\w+)+)(?:\(\))?``?(?!`)"  # .format(package na
 
 class ReferenceWarning(UserWarning):
     """A cross-reference in a docstring that the API reference cannot link."""
+
+
+class MarkupWarning(UserWarning):
+    """reStructuredText markup that pdoc shows as it is (a paragraph ending in ``::``)."""
 
 
 def public_modules(package) -> list:
@@ -101,7 +106,8 @@ def _documented(module) -> list:
 
 
 def _check_references(all_modules, package: str) -> None:
-    """Warn (ReferenceWarning) about every cross-reference pdoc cannot link."""
+    """Warn (ReferenceWarning) about every cross-reference pdoc cannot link, and (MarkupWarning)
+    about reStructuredText literal-block markers, which Markdown shows as they are."""
     from pdoc import render_helpers
 
     def is_public(doc) -> str:
@@ -113,6 +119,10 @@ def _check_references(all_modules, package: str) -> None:
             if not text:
                 continue
             context = {"module": module, "all_modules": all_modules, "is_public": is_public}
+            for line in text.splitlines():
+                if line.rstrip().endswith("::"):
+                    message = f"{doc.fullname}: {line.strip()!r} ends in '::', shown as it is"
+                    warnings.warn(message, MarkupWarning, stacklevel=2)
             names = [(m, True) for m in _ROLE.findall(text)]
             names += [(m, False) for m in re.findall(_DOTTED.format(re.escape(package)), text)]
             for name, is_role in names:

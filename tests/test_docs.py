@@ -384,7 +384,9 @@ def test_the_build_fails_on_warnings_and_broken_references(tmp_path):
         '''"""A package whose reference cannot build cleanly.
 
 Its parts: :func:`nowhere`, :class:`~badly_documented.Thing`, ``badly_documented.missing``,
-and :class:`Thing`, which is fine.
+and :class:`Thing`, which is fine. An example::
+
+    Thing()
 """
 
 import warnings
@@ -419,4 +421,5 @@ def use():
     assert "'~badly_documented.Thing': pdoc does not read Sphinx's '~'" in report
     assert "'badly_documented.missing' names nothing that exists" in report
     assert "'Thing.nope' names nothing documented" in report
-    assert "5 warning(s)" in report  # and no more: :class:`Thing` itself links
+    assert "ends in '::', shown as it is" in report
+    assert "6 warning(s)" in report  # and no more: :class:`Thing` itself links

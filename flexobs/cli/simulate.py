@@ -7,7 +7,7 @@ description, so ``flexobs replay FILE`` opens it with no robot options.
 
 A gains file is TOML with any of the free gains of observer (10) at its top level; each matrix
 is a number (times the identity), a list (the diagonal) or a list of lists (the full matrix);
-what it leaves out takes the value of the paper's choice (25)::
+what it leaves out takes the value of the paper's choice (25):
 
     # gains.toml
     k1 = 100.0                       # [1/s]

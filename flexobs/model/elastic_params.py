@@ -1,7 +1,7 @@
 """The elastic layer's parameters: joint stiffness K and rotor inertia B3, per joint.
 
 Both can be given as a scalar (the same for every joint), a sequence in joint order, a mapping
-from joint name to value, or read from an elastic-parameters TOML file kept beside the URDF::
+from joint name to value, or read from an elastic-parameters TOML file kept beside the URDF:
 
     # puma560.elastic.toml
     [joints.joint1]
