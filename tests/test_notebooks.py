@@ -304,6 +304,101 @@ def test_pendulum_p1_claims(pendulum, cli_example1):
     assert effect["30"]["motor_at_5"] == pytest.approx(motor_part, rel=1e-6)
 
 
+@pytest.fixture(scope="module")
+def cli_certificates(pendulum, tmp_path_factory):
+    """The notebook's ``flexobs certify`` command for each P1, and without --alpha1: JSONs."""
+    import json
+
+    arguments = shell_command(markdown_cell(pendulum["document"], "## 6."), "certify")
+    folder = tmp_path_factory.mktemp("cli_certify")
+    documents = {}
+    for p1 in ("1", "10", "30", "default"):
+        changed = list(arguments)
+        if p1 == "default":  # the same command without --alpha1
+            at = changed.index("--alpha1")
+            del changed[at : at + 2]
+        else:
+            changed[changed.index("--p1") + 1] = p1
+        changed[changed.index("--json") + 1] = f"{p1}.json"
+        run_cli(changed, folder)
+        documents[p1] = json.loads((folder / f"{p1}.json").read_text(encoding="utf-8"))
+    return documents
+
+
+def test_pendulum_certificates_are_the_commands(pendulum, cli_certificates):
+    certificates = pendulum["key"]["certificates"]
+    assert sorted(certificates) == ["1", "10", "30"]
+    for p1, row in certificates.items():
+        (cli_row,) = cli_certificates[p1]["rows"]
+        for bound in ("paper", "sharp"):
+            mine, theirs = row[bound]["alpha1_1"], cli_row[bound]
+            assert theirs["alpha1"] == 1.0
+            for name, value in mine.items():
+                expected = math.inf if theirs[name] is None else theirs[name]  # JSON: inf
+                # The same functions on the same robot and gains (the sharp bisection and the
+                # sampled bounds are seeded): equal but for the last bits.
+                assert value == pytest.approx(expected, rel=1e-12), (p1, bound, name)
+    (default_row,) = cli_certificates["default"]["rows"]
+    for bound in ("paper", "sharp"):
+        mine = certificates["10"][bound]["default"]
+        assert mine["alpha1"] == pytest.approx(default_row[bound]["alpha1"], rel=1e-12)
+        assert mine["holds"] == default_row[bound]["holds"]
+
+
+def test_pendulum_certificate_claims(pendulum, cli_example1):
+    """§6, each claim: C1M = 0, infinite radius, paper = sharp, the rates, the envelope, α1."""
+    text = prose(pendulum["document"], "## 6.")
+    certificates = pendulum["key"]["certificates"]
+    runs = _load_runs(cli_example1, "example1_p1-*.npz")
+    p1_values = sorted(certificates, key=float)
+    assert "C1 = 0 and C1M = 0: the region is unbounded (the radius is infinite)" in text
+    assert "the paper's and the sharp certificates coincide" in text
+    for p1 in p1_values:
+        paper, sharp = (certificates[p1][bound]["alpha1_1"] for bound in ("paper", "sharp"))
+        assert paper["C1M"] == 0.0 and paper["radius"] == sharp["radius"] == math.inf
+        assert paper["rate"] == sharp["rate"] and paper["holds"] and sharp["holds"]
+        # (23), (24) by hand: γ1 = ½ min(P1, B1m, P3, P4), γ2 = ½ max(P1, B1M, P3, P4),
+        # γ3 = min(½ λm(Q1), β0, ½ λm(Q2), k2 λm(P4)) with β0 = min(½ k1 B1m, ½ λm(Q1),
+        # ½ λm(Q2), k2 λm(P4)); Q1 = 2 P1, Q2 = 2, B1m = B1M = J_L = 0.4, k1 = 100, k2 = 10.
+        gamma1 = 0.5 * min(float(p1), 0.4, 1.0, 1.0)
+        gamma2 = 0.5 * max(float(p1), 0.4, 1.0, 1.0)
+        gamma3 = min(float(p1), 0.5 * 100 * 0.4, 1.0, 10.0)
+        assert paper["gamma1"] == pytest.approx(gamma1, rel=1e-12)
+        assert paper["gamma2"] == pytest.approx(gamma2, rel=1e-12)
+        assert paper["gamma3"] == pytest.approx(gamma3, rel=1e-12)
+        assert paper["rate"] == pytest.approx(gamma3 / (2 * gamma2), rel=1e-12)
+    assert "it falls as P1 grows" in text and "while the measured rate rises" in text
+    guaranteed = [certificates[p1]["paper"]["alpha1_1"]["rate"] for p1 in p1_values]
+    measured = [pendulum["key"]["runs"][p1]["rate"] for p1 in p1_values]
+    assert guaranteed[0] > guaranteed[1] > guaranteed[2]
+    assert measured[0] < measured[1] < measured[2]
+    # "Every run stays under its certified envelope": recomputed here from the command's runs.
+    assert "Every run stays under its certified envelope" in text
+    for p1 in p1_values:
+        result = runs[f"example1_p1-{p1}.npz"]
+        numbers = certificates[p1]["paper"]["alpha1_1"]
+        envelope = math.sqrt(numbers["gamma2"] / numbers["gamma1"]) * result.error_norm[0]
+        ratio = result.error_norm / (envelope * np.exp(-numbers["rate"] * result.t))
+        assert ratio.max() < 1.0
+        mine = certificates[p1]["paper"]["largest_ratio_to_envelope"]
+        assert mine == pytest.approx(ratio.max(), rel=1e-6)  # SAME_NUMBER_RTOL
+    # "the link overshoot[s] the reference's speed by more than 20 %, so the default α1 does not
+    # cover the run and the certificate does not hold along it. With α1 = 1 rad/s it does."
+    assert "overshoot the reference's speed by more than 20 %" in text
+    assert "With α1 = 1 rad/s it does" in text
+    reference = flexobs.SigmoidReference([1.0])
+    for p1 in p1_values:
+        result = runs[f"example1_p1-{p1}.npz"]
+        peak_reference = max(abs(reference.evaluate(t)[1, 0]) for t in result.t)
+        peak_link = np.abs(result.q1_dot).max()
+        assert 1.2 * peak_reference < peak_link <= 1.0
+        for bound in ("paper", "sharp"):
+            row = certificates[p1][bound]
+            assert row["default"]["holds"] and not row["along_the_run"]["holds"]
+            assert row["default"]["alpha1"] == pytest.approx(1.2 * peak_reference, rel=1e-6)
+            assert row["alpha1_1"]["holds"]
+
+
 # ---------------------------------------------------------------------------- 02: PUMA 560
 def test_puma_runs_are_the_shell_command(puma, cli_example2):
     mine = _load_runs(puma["folder"], "example2_case*.npz")
