@@ -65,6 +65,9 @@ REFINE_STARTS = 5
 #: Largest number of sampled coordinates whose box corners are added to the samples (2^10).
 _MAX_CORNER_DIMENSION = 10
 
+#: Joint limits at or beyond this magnitude mean "no limit" [rad or m].
+_NO_LIMIT = 1e300
+
 _CACHE: dict = {}
 
 
@@ -145,6 +148,13 @@ class SampleSet:
 
     def __len__(self) -> int:
         return int(self.q.shape[0])
+
+    def subset(self, keep: np.ndarray) -> SampleSet:
+        """The samples selected by ``keep`` (a boolean mask or indices), without recomputing."""
+        chosen = object.__new__(SampleSet)
+        for name in ("q", "B1", "D", "eigenvalues", "D_eigenbasis"):
+            object.__setattr__(chosen, name, getattr(self, name)[keep])
+        return chosen
 
 
 @dataclass(frozen=True)
@@ -263,19 +273,24 @@ def joint_box(robot: ElasticRobot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         index = robot.model.joints[joint].idx_q
         if robot.model.parents[joint] == 0:
             sampled[index] = False
+        limited = _is_limit(lower[index]) and _is_limit(upper[index])
         if robot.joint_types[index] == "revolute":
-            finite = math.isfinite(lower[index]) and math.isfinite(upper[index])
-            if not finite:
+            if not limited:
                 lower[index], upper[index] = -math.pi, math.pi
             elif upper[index] - lower[index] > 2 * math.pi:
                 upper[index] = lower[index] + 2 * math.pi
-        elif not (math.isfinite(lower[index]) and math.isfinite(upper[index])) and sampled[index]:
+        elif not limited and sampled[index]:
             raise ModelError(
                 f"joint {robot.joint_names[index]!r} of {robot.name!r} is prismatic without "
-                f"finite limits ({lower[index]}, {upper[index]}); B1 may grow without bound "
-                "along it, so no bound (3) exists: give the URDF limits"
+                f"finite limits ({lower[index]:.3g}, {upper[index]:.3g}); B1 may grow without "
+                "bound along it, so no bound (3) exists: give the URDF limits"
             )
     return lower, upper, sampled
+
+
+def _is_limit(value: float) -> bool:
+    """Whether a joint limit is a real one (Pinocchio writes ±DBL_MAX for "none")."""
+    return math.isfinite(value) and abs(value) < _NO_LIMIT
 
 
 def _configurations(lower, upper, sampled, samples: int, seed: int) -> np.ndarray:
@@ -406,8 +421,13 @@ def _evaluate(robot: ElasticRobot, q: np.ndarray):
     return B1, eigenvalues, float(coriolis_gain(slices)), 0.5 * (slices + slices.transpose(0, 2, 1))
 
 
-def _refine(function, starts: np.ndarray, lower, upper, sampled) -> tuple[float, np.ndarray]:
-    """Smallest ``function`` found by bounded Powell searches over the sampled coordinates."""
+def _refine(
+    function, starts: np.ndarray, lower, upper, sampled, *, tolerance=1e-10, evaluations=2000
+) -> tuple[float, np.ndarray]:
+    """Smallest ``function`` found by bounded Powell searches over the sampled coordinates.
+
+    ``tolerance`` is Powell's relative ``ftol``; ``evaluations`` caps each search.
+    """
     free = np.flatnonzero(sampled)
     best_value, best_q = math.inf, None
     for start in starts:
@@ -422,7 +442,7 @@ def _refine(function, starts: np.ndarray, lower, upper, sampled) -> tuple[float,
             start[free],
             method="Powell",
             bounds=list(zip(lower[free], upper[free], strict=True)),
-            options={"xtol": 1e-6, "ftol": 1e-10, "maxfev": 2000},
+            options={"xtol": 1e-6, "ftol": tolerance, "maxfev": evaluations},
         )
         q = start.copy()
         q[free] = np.clip(result.x, lower[free], upper[free])

@@ -61,7 +61,7 @@ s(q) >= max_u ‖N(q, u)‖, so ρ(q) = 1 / s(q) <= ρ*(q), and
 
     α2 = min_q ρ(q) / (1 + margin) - α1,
 
-the minimum over the bounds' configurations and bounded local searches from the worst three,
+the minimum over the bounds' configurations and bounded local searches from the worst two,
 widened to the safe side by the bounds' safety margin. This is never smaller than the form in
 the metric of B1, (k1 - β0/λm(B1)) / max_u ‖B1^{-1/2} ½B1'(u) B1^{-1/2}‖ (because A ⪰
 (k1 - β0/λm(B1)) B1), nor than the paper's α2 at the same configurations (because
@@ -93,7 +93,7 @@ ALPHA1_MARGIN = 0.2
 #: Times at which the reference's speed is evaluated for the default α1.
 _ALPHA1_TIMES = 4001
 #: Number of worst configurations the sharp certificate's local searches start from.
-_SHARP_STARTS = 3
+_SHARP_STARTS = 2
 #: Rounding allowance when a trajectory is compared with α1 and the joint range [-].
 _TRAJECTORY_SLACK = 1e-9
 
@@ -234,7 +234,7 @@ def _point_samples(robot: ElasticRobot, q: np.ndarray) -> SampleSet:
 
 
 def _sharp_min_speed(robot, bounds: RobotBounds, k1: float, beta0: float):
-    """min_q ρ(q) over the bounds' configurations and local searches from the worst three;
+    """min_q ρ(q) over the bounds' configurations and local searches from the worst two;
     also the sample set with the configuration the searches found added."""
     samples = bounds.sample_set
     limits = speed_limits(samples, k1, beta0)
@@ -247,7 +247,9 @@ def _sharp_min_speed(robot, bounds: RobotBounds, k1: float, beta0: float):
     def limit_at(q):
         return float(speed_limits(_point_samples(robot, q), k1, beta0)[0])
 
-    refined, at = _refine(limit_at, starts, lower, upper, sampled)
+    # ρ to 1e-6 is ample beside the 5 % margin; each evaluation costs n + 1 dynamics calls.
+    refined, at = _refine(limit_at, starts, lower, upper, sampled, tolerance=1e-6,
+                          evaluations=400)  # fmt: skip
     if refined >= smallest:
         return smallest, samples
     point = _point_samples(robot, at)
@@ -259,23 +261,39 @@ def _sharp_min_speed(robot, bounds: RobotBounds, k1: float, beta0: float):
     return refined, extended
 
 
-def _bisect_k1(predicate, k1_low: float, k1_high: float) -> float:
-    """Smallest k1 in (k1_low, ...) with ``predicate(k1)`` true, by geometric bisection."""
-    for _ in range(200):
-        if predicate(k1_high):
+def _bisect_k1(samples: SampleSet, beta0: float, speed: float, lowest: float) -> float:
+    """Smallest k1 (to 1e-6 relative) with min_q ρ(q) >= ``speed`` over ``samples``.
+
+    Configurations that cannot decide a trial k' < k are skipped: from A(k') = (k'/k) A(k) -
+    β0 (1 - k'/k) I and I ⪯ A(k) / λm(A(k)), A(k') ⪰ c A(k) with
+    c = k'/k - β0 (1 - k'/k) / λm(A(k)), so every norm of N shrinks by c at most and
+    ρ(q; k') >= c ρ(q; k): a configuration with c ρ(q; k) >= ``speed`` meets it at k'.
+    """
+    low, high = lowest, 2.0 * lowest
+    for _ in range(200):  # bracket
+        limits = speed_limits(samples, high, beta0)
+        if np.min(limits) >= speed:
             break
-        k1_low, k1_high = k1_high, 2.0 * k1_high
+        low, high = high, 2.0 * high
     else:
         return math.inf
-    for _ in range(60):
-        middle = math.sqrt(k1_low * k1_high) if k1_low > 0 else 0.5 * k1_high
-        if predicate(middle):
-            k1_high = middle
+    reference_k1 = np.full(len(samples), high)
+    reference_limit = limits
+    smallest = samples.eigenvalues[:, 0]
+    while high - low > 1e-6 * high:
+        middle = math.sqrt(low * high)
+        ratio = middle / reference_k1
+        c = ratio - beta0 * (1.0 - ratio) / (reference_k1 * smallest - beta0)
+        with np.errstate(invalid="ignore"):
+            unsure = ~((c > 0) & (c * reference_limit >= speed))
+        limits = speed_limits(samples.subset(unsure), middle, beta0)
+        if limits.size == 0 or np.min(limits) >= speed:
+            high = middle
+            reference_k1[unsure] = middle
+            reference_limit[unsure] = limits
         else:
-            k1_low = middle
-        if k1_high - k1_low <= 1e-6 * k1_high:
-            break
-    return k1_high
+            low = middle
+    return high
 
 
 # ---------------------------------------------------------------------------------- α1, β0
@@ -525,13 +543,14 @@ def _sharp_region(robot, bounds: RobotBounds, k1, alpha1, beta0):
     largest = smallest / widen - alpha1
     lowest = beta0 / float(np.min(samples.eigenvalues[:, 0]))  # A singular below
 
-    def sampled_speed(k1_trial: float) -> float:
-        return float(np.min(speed_limits(samples, k1_trial, beta0))) / widen
+    if bounds.C1M == 0.0:  # exact: C1 = 0, (*) holds at every speed once k1 B1 - β0 I ⪰ 0
+        return largest, lowest, lambda alpha2: lowest
+
+    def smallest_k1(speed: float) -> float:
+        """The smallest k1 whose sampled min ρ / widen exceeds ``speed`` (bisection)."""
+        return _bisect_k1(samples, beta0, widen * speed, lowest)
 
     def needs(alpha2: float) -> float:
-        if math.isinf(alpha2):
-            return lowest if math.isinf(sampled_speed(2.0 * lowest)) else math.inf
-        return _bisect_k1(lambda k: sampled_speed(k) >= alpha1 + alpha2, lowest, 2.0 * lowest)
+        return math.inf if math.isinf(alpha2) else smallest_k1(alpha1 + alpha2)
 
-    k1_any = _bisect_k1(lambda k: sampled_speed(k) > alpha1, lowest, 2.0 * lowest)
-    return largest, k1_any, needs
+    return largest, smallest_k1(alpha1), needs
