@@ -12,7 +12,8 @@ What is public, and what is checked:
   functions nor classes (constants, modules) are left out;
 - the public methods of those classes, including classmethods and staticmethods and those
   inherited from flexobs base classes: every method whose name does not start with ``_``
-  (so dunder methods are left out); properties are left out too, having no parameters;
+  (so dunder methods are left out); properties have no parameters: each needs only a
+  docstring or, when trivial, an entry in its class's ``Attributes`` section;
 - each of these has a docstring; one with parameters has a numpy ``Parameters`` section that
   names every parameter of its signature and nothing else, except ``self``/``cls`` (never
   listed) and ``*args``/``**kwargs`` (described in prose: their names appear in the docstring).
@@ -104,6 +105,17 @@ def public_methods(cls) -> dict[str, object]:
             if inspect.isfunction(attr):
                 methods[name] = attr
     return methods
+
+
+def public_properties(cls) -> dict[str, tuple[type, property]]:
+    """The public properties of ``cls`` from flexobs classes: name -> (defining class, property)."""
+    found: dict[str, tuple[type, property]] = {}
+    for klass in reversed(cls.__mro__):
+        if _defined_in_flexobs(klass):
+            for name, attr in vars(klass).items():
+                if isinstance(attr, property) and not name.startswith("_"):
+                    found[name] = (klass, attr)
+    return found
 
 
 # --------------------------------------------------------------------------- docstrings
@@ -248,7 +260,21 @@ def all_problems() -> list[str]:
             seen.add(id(method))
             for problem in docstring_problems(method, is_class=False):
                 lines.append(f"{method.__module__}.{method.__qualname__}: {problem}")
+        for prop_name, (klass, prop) in sorted(public_properties(obj).items()):
+            if id(prop) in seen:
+                continue
+            seen.add(id(prop))
+            if not property_documented(klass, prop_name, prop):
+                lines.append(f"{klass.__module__}.{klass.__qualname__}.{prop_name}: no docstring")
     return lines
+
+
+def property_documented(klass, name: str, prop: property) -> bool:
+    """Whether property ``name`` has a docstring or an entry in its class's Attributes."""
+    if (prop.__doc__ or "").strip():
+        return True
+    attributes = numpy_section(inspect.cleandoc(klass.__doc__ or ""), "Attributes") or {}
+    return name in attributes
 
 
 # --------------------------------------------------------------------------- the tests
@@ -303,6 +329,27 @@ def test_the_checker_finds_a_badly_documented_function():
 
     assert docstring_problems(Undocumented) == ["no Parameters section (parameters: samples)"]
     assert docstring_problems(Undocumented.method) == ["no docstring"]
+
+    class WithProperties:
+        """Two properties, one listed here.
+
+        Attributes
+        ----------
+        listed : float
+            A trivial property, documented here [s].
+        """
+
+        @property
+        def listed(self):
+            return 1.0
+
+        @property
+        def unlisted(self):
+            return 2.0
+
+    props = vars(WithProperties)
+    assert property_documented(WithProperties, "listed", props["listed"])
+    assert not property_documented(WithProperties, "unlisted", props["unlisted"])
 
     def count_without_unit(samples: int, names: dict):
         """Count things.

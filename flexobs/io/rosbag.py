@@ -259,6 +259,7 @@ class BagReader(LogReader):
 
     @property
     def progress_done(self) -> int:
+        """Messages of the link and motor topics read so far in this pass [count]."""
         return self._done
 
     def _values(self, message, topic, index, field, order_cache) -> np.ndarray:
