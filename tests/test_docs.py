@@ -57,9 +57,9 @@ _SEED_WORDS = re.compile(r"seed|Generator|rng", re.IGNORECASE)
 _CALLABLE_WORDS = re.compile(r"callable", re.IGNORECASE)
 # A mapping whose values are not numbers ("dict of int to str") is no number either.
 _NON_NUMERIC_MAPPING = re.compile(r"^(dict|mapping)\b.*\bto\s+(str|bool|path)", re.IGNORECASE)
-# A unit: a bracketed group not written as an index (``x[0]``, ``a[i]``) nor inside a type's
-# subscript (``Callable[[float], None]``).
-_UNIT = re.compile(r"(?<![\w\]\)\[])\[[^\[\]\n]+\]")
+# A unit: a bracketed group not written as an index (``x[0]``, ``a[i]``), nor inside a type's
+# subscript (``Callable[[float], None]``), nor an interval starting at a number (``[0, t_final]``).
+_UNIT = re.compile(r"(?<![\w\]\)\[])\[(?!\s*[-+]?\d[\d.eE+-]*\s*,)[^\[\]\n]+\]")
 _SKIPPED_KINDS = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
 
 
@@ -351,7 +351,7 @@ def test_the_checker_finds_a_badly_documented_function():
     assert property_documented(WithProperties, "listed", props["listed"])
     assert not property_documented(WithProperties, "unlisted", props["unlisted"])
 
-    def count_without_unit(samples: int, names: dict):
+    def count_without_unit(samples: int, names: dict, fraction: float):
         """Count things.
 
         Parameters
@@ -360,11 +360,14 @@ def test_the_checker_finds_a_badly_documented_function():
             How many.
         names : dict of int to float
             Joint index -> a number without a unit.
+        fraction : float
+            A number in [0, 1], an interval and no unit; not x[0] either.
         """
 
     assert docstring_problems(count_without_unit) == [
         "parameter samples has no unit in brackets",
         "parameter names has no unit in brackets",
+        "parameter fraction has no unit in brackets",
     ]
 
 
