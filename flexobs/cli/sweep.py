@@ -130,5 +130,8 @@ def _run_sweep(args: argparse.Namespace) -> int:
     if args.summary:
         write_summary(args.summary, result.summaries, plan)
     if args.plot:
-        plot_sweep(result.summaries, args.plot, title=f"{plan.robot}: region of attraction")
+        plot_sweep(
+            result.summaries, args.plot, title=f"{plan.robot}: region of attraction",
+            radii=plan.radii,
+        )  # fmt: skip
     return 0

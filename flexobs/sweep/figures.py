@@ -8,7 +8,7 @@ from pathlib import Path
 __all__ = ["plot_sweep"]
 
 
-def plot_sweep(summaries, path: str | Path | None = None, *, title: str | None = None):
+def plot_sweep(summaries, path: str | Path | None = None, *, title: str | None = None, radii=None):
     """Log-log plot of the measured radius and the two certified radii against k1.
 
     The measured radius is drawn with a bar up to the first radius at which a run failed
@@ -22,6 +22,8 @@ def plot_sweep(summaries, path: str | Path | None = None, *, title: str | None =
     path : str or pathlib.Path, optional
         Where to save the figure (PNG, PDF, SVG by suffix).
     title : str, optional
+    radii : sequence of float, optional
+        The radii the sweep tried: the vertical axis covers them.
 
     Returns
     -------
@@ -40,6 +42,7 @@ def plot_sweep(summaries, path: str | Path | None = None, *, title: str | None =
         for v in (s.measured_radius, s.first_failure, s.paper_radius, s.sharp_radius)
         if v is not None and 0 < v < math.inf
     ]
+    finite += [r for r in (radii or ()) if 0 < r < math.inf]
     low = min(finite) / 10 if finite else 1e-3
     high = max(finite) * 10 if finite else 1e3
     figure, axes = plt.subplots(figsize=(6.4, 4.4))
@@ -60,28 +63,27 @@ def plot_sweep(summaries, path: str | Path | None = None, *, title: str | None =
     failures = [s for s in summaries if s.first_failure is not None]
     if failures:
         axes.plot([], [], "x", color="C3", label="first radius with a failed run")
+    edge = {"paper": 0.9, "sharp": 1.1}  # side by side where both sit on an edge
     for bound, color, marker in (("paper", "C1", "s"), ("sharp", "C2", "D")):
         points = [(s.k1, getattr(s, f"{bound}_radius"), getattr(s, f"{bound}_holds"))
                   for s in summaries]  # fmt: skip
         shown = [(k, r) for k, r, _ in points if r is not None and 0 < r < math.inf]
+        label = f"certified, {bound}"
         if shown:
-            axes.plot(
-                *zip(*shown, strict=True), marker + "--", color=color, label=f"certified, {bound}"
-            )
-        for k, r, holds in points:
-            if r is None:
-                continue
-            face = color if holds else "none"
-            if r == 0:
-                axes.plot(k, low, "v", color=color, markerfacecolor=face, clip_on=False)
-            elif math.isinf(r):
-                axes.plot(k, high, "^", color=color, markerfacecolor=face, clip_on=False)
-            elif not holds:
-                axes.plot(k, r, marker, color=color, markerfacecolor="none")
-        if not shown and any(r is not None for _, r, _ in points):
-            axes.plot(
-                [], [], marker, color=color, label=f"certified, {bound} (0: bottom, inf: top)"
-            )
+            axes.plot(*zip(*shown, strict=True), marker + "--", color=color, label=label)
+            label = None
+        zeros = [k * edge[bound] for k, r, _ in points if r == 0]
+        infinite = [k * edge[bound] for k, r, _ in points if r is not None and math.isinf(r)]
+        if zeros:
+            axes.plot(zeros, [low] * len(zeros), "v", color=color, markerfacecolor="none",
+                      clip_on=False, label=f"certified, {bound}: no region (0)")  # fmt: skip
+        if infinite:
+            axes.plot(infinite, [high] * len(infinite), "^", color=color, clip_on=False,
+                      label=f"certified, {bound}: infinite")  # fmt: skip
+        failing = [(k, r) for k, r, h in points if r is not None and 0 < r < math.inf and not h]
+        if failing:
+            axes.plot(*zip(*failing, strict=True), marker, color=color, markerfacecolor="none",
+                      label=f"certified, {bound}: conditions not met")  # fmt: skip
     axes.set_xscale("log")
     axes.set_yscale("log")
     axes.set_ylim(low, high)
