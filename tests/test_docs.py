@@ -26,7 +26,7 @@ What is public, and what is checked:
   annotation or its documented type says float, int, complex, number, scalar, array_like or
   ndarray; one whose name or type says it is a seed or a random generator is exempt, and so
   are the non-numeric ones (str, bool, paths, callables even when their annotation mentions
-  float, mappings to str or bool such as "dict of int to str", robots, gains objects...).
+  float, mappings to str, bool or dict such as "dict of int to str", robots, gains objects...).
 
 Failures are reported all at once, one line per offending name.
 """
@@ -56,7 +56,7 @@ _NUMERIC_WORDS = re.compile(
 _SEED_WORDS = re.compile(r"seed|Generator|rng", re.IGNORECASE)
 _CALLABLE_WORDS = re.compile(r"callable", re.IGNORECASE)
 # A mapping whose values are not numbers ("dict of int to str") is no number either.
-_NON_NUMERIC_MAPPING = re.compile(r"^(dict|mapping)\b.*\bto\s+(str|bool|path)", re.IGNORECASE)
+_NON_NUMERIC_MAPPING = re.compile(r"^(dict|mapping)\b.*\bto\s+(str|bool|path|dict)", re.IGNORECASE)
 # A unit: a bracketed group not written as an index (``x[0]``, ``a[i]``), nor inside a type's
 # subscript (``Callable[[float], None]``), nor an interval starting at a number (``[0, t_final]``).
 _UNIT = re.compile(r"(?<![\w\]\)\[])\[(?!\s*[-+]?\d[\d.eE+-]*\s*,)[^\[\]\n]+\]")
