@@ -26,7 +26,8 @@ What is public, and what is checked:
   annotation or its documented type says float, int, complex, number, scalar, array_like or
   ndarray; one whose name or type says it is a seed or a random generator is exempt, and so
   are the non-numeric ones (str, bool, paths, callables even when their annotation mentions
-  float, mappings to str, bool or dict such as "dict of int to str", robots, gains objects...).
+  float, mappings to str, bool or dict such as "dict of int to str", arrays "of bool", robots,
+  gains objects...).
 
 Failures are reported all at once, one line per offending name.
 """
@@ -184,6 +185,8 @@ def _is_numeric(parameter: inspect.Parameter, documented_type: str) -> bool:
     if _CALLABLE_WORDS.search(words):  # Callable[[float], ...] is a function, not a number
         return False
     if _NON_NUMERIC_MAPPING.search(documented_type.strip()):
+        return False
+    if re.search(r"\bof bool\b", documented_type):  # "numpy.ndarray of bool": flags, no number
         return False
     return bool(_NUMERIC_WORDS.search(words))
 
@@ -389,9 +392,11 @@ def test_the_checker_accepts_a_well_documented_function_and_class():
             Joint index -> name; a mapping to strings is no number.
         progress : Callable[[float], None]
             Called with the time; a function is no number.
+        mask : numpy.ndarray of bool
+            Flags, no numbers.
         """
 
-        def __init__(self, stiffness, turns, preload, seed, label, names, progress, **kwargs):
+        def __init__(self, stiffness, turns, preload, seed, label, names, progress, mask, **kwargs):
             """Extra keyword arguments (``kwargs``) are stored as they are."""
 
         def torque(self, angle):
