@@ -66,7 +66,10 @@ def add_certify_parser(subparsers) -> argparse.ArgumentParser:
         "example1 for elastic_pendulum, example2-case1 for puma560, paper otherwise",
     )
     gains.add_argument(
-        "--case", type=int, choices=(1, 2, 3), help="the gains of Example 2, case 1, 2 or 3"
+        "--case",
+        type=positive_integer,
+        choices=(1, 2, 3),
+        help="the gains of Example 2, case 1, 2 or 3",
     )
     gains.add_argument(
         "--p1", type=positive_number, metavar="P1", help="the gains of Example 1 with P1 = H21 = P1"
