@@ -62,7 +62,17 @@ _ROBOT_DEFAULTS = {"elastic_pendulum": "example1", "puma560": "example2-case1"}
 
 
 def gains_preset(name: str) -> ObserverGains:
-    """The :class:`~flexobs.ObserverGains` of a preset (module docstring)."""
+    """The :class:`~flexobs.ObserverGains` of a preset (module docstring).
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`GAIN_PRESETS` except ``"auto"``.
+
+    Returns
+    -------
+    ObserverGains
+    """
     if name == "paper":
         return ObserverGains.paper()
     if name == "example1":
@@ -79,7 +89,16 @@ def gains_preset(name: str) -> ObserverGains:
 
 
 def default_gains_name(robot: ElasticRobot) -> str:
-    """The preset name of :func:`default_gains` for ``robot``."""
+    """The preset name of :func:`default_gains` for ``robot``.
+
+    Parameters
+    ----------
+    robot : ElasticRobot
+
+    Returns
+    -------
+    str
+    """
     source = robot.source
     if source.get("kind") == "bundled":
         return _ROBOT_DEFAULTS.get(source.get("name"), "paper")
@@ -87,7 +106,16 @@ def default_gains_name(robot: ElasticRobot) -> str:
 
 
 def default_gains(robot: ElasticRobot) -> ObserverGains:
-    """The observer gains a robot gets when none are given (module docstring)."""
+    """The observer gains a robot gets when none are given (module docstring).
+
+    Parameters
+    ----------
+    robot : ElasticRobot
+
+    Returns
+    -------
+    ObserverGains
+    """
     return gains_preset(default_gains_name(robot))
 
 
@@ -176,6 +204,16 @@ def ekf_noise_options(robot: ElasticRobot, sensors) -> dict:
 
     The sensors' equivalent noise per encoder (quantization step / √12 and noise, in squares),
     at least :data:`EKF_NOISE_FLOOR` so that exact readings still get a positive covariance.
+
+    Parameters
+    ----------
+    robot : ElasticRobot
+    sensors : Sensors
+
+    Returns
+    -------
+    dict
+        ``link_noise`` and ``motor_noise``, each shape (n,) [rad or m].
     """
     link, motor = sensors.equivalent_noise(robot.joint_names, robot.joint_types)
     return {

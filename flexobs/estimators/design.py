@@ -574,9 +574,10 @@ def design_gains(
     seed : int
         Seed of the random search and the default configurations.
     budget : int
-        Candidates per joint per round of the random search (4 rounds per (k1, k2) pair).
+        Candidates per joint per round of the random search (4 rounds per (k1, k2) pair)
+        [count].
     period_margin : float
-        The per-joint search asks stability at ``period_margin`` × h (>= 1); AB2 only.
+        The per-joint search asks stability at ``period_margin`` × h (>= 1); AB2 only [-].
     progress : bool
         Print one line per stage.
     method : {"ab2", "exponential"}

@@ -152,7 +152,23 @@ class StreamingObserver(StreamingEstimator):
         torque_hold: str = "zero-order",
         max_period: float | None = None,
     ) -> StreamingObserver:
-        """The streaming form of an existing :class:`~flexobs.Observer` (its robot, gains, qd)."""
+        """The streaming form of an existing :class:`~flexobs.Observer` (its robot, gains, qd).
+
+        Parameters
+        ----------
+        observer : Observer
+            The continuous-time observer to sample.
+        method : {"ab2", "rk4", "exponential"}
+            Discretisation (module docstring).
+        torque_hold : {"zero-order", "first-order"}
+            The torque between samples.
+        max_period : float or None, optional
+            Largest stable sample period [s] to warn against; by default computed.
+
+        Returns
+        -------
+        StreamingObserver
+        """
         if not isinstance(observer, Observer):
             raise ArgumentTypeError(f"observer must be an Observer, got {type(observer).__name__}")
         self = cls.__new__(cls)
@@ -351,8 +367,6 @@ class StreamingObserver(StreamingEstimator):
 # ---------------------------------------------------------------------- stability bound
 def _amplification(method: str, z: np.ndarray) -> np.ndarray:
     """Largest root modulus of the method's characteristic equation for h λ = z (any shape)."""
-    if method == "exponential":  # the linear part is integrated exactly: |e^z|
-        return np.abs(np.exp(z))
     if method == "rk4":
         return np.abs(1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z / 24.0))))
     # AB2: ζ² - (1 + 3z/2) ζ + z/2 = 0
@@ -388,6 +402,19 @@ def sampled_configurations(robot: ElasticRobot, samples: int = 64, seed: int = 0
 
     The range is the URDF limits; continuous or unlimited joints (Pinocchio's ±1e308) take a
     full turn, or ±1 m for a prismatic joint. Seeded by ``seed`` [rad or m].
+
+    Parameters
+    ----------
+    robot : ElasticRobot
+    samples : int
+        Number of configurations drawn besides the zero one [count].
+    seed : int
+        Seed of the draw.
+
+    Returns
+    -------
+    numpy.ndarray, shape (samples + 1, n)
+        The configurations [rad or m].
     """
     half_range = np.array([1.0 if kind == "prismatic" else math.pi for kind in robot.joint_types])
     limited = (np.abs(robot.lower_limits) < 1e6) & (np.abs(robot.upper_limits) < 1e6)
@@ -419,7 +446,7 @@ def max_sample_period(
         ``samples`` configurations drawn uniformly over the URDF joint limits (a full turn for
         continuous joints, ±1 m for unlimited prismatic ones), seeded by ``seed``.
     samples : int
-        Number of random configurations when ``configurations`` is None.
+        Number of random configurations when ``configurations`` is None [count].
     seed : int
         Seed of those configurations.
 

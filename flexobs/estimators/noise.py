@@ -81,7 +81,7 @@ class NoisePrediction:
     motor_rms : numpy.ndarray, shape (n,)
         RMS of the motor-velocity estimate error per joint [rad/s or m/s].
     per_configuration : numpy.ndarray, shape (m, 2, n)
-        The same at each configuration: rows link, motor.
+        The same at each configuration: rows link, motor [rad/s or m/s].
     offset_gains : numpy.ndarray, shape (2, 2, n, n)
         ``offset_gains[a, b]`` maps a constant offset on the encoders of kind b (0: link,
         1: motor) [rad] to the steady error of the velocity estimates of kind a (0: link,
@@ -90,7 +90,7 @@ class NoisePrediction:
         Slowest decay rate of the discrete error dynamics over the configurations,
         -ln(spectral radius) / h [1/s].
     spectral_radius : float
-        Largest modulus of an eigenvalue of Φ over the configurations (< 1: stable).
+        Largest modulus of an eigenvalue of Φ over the configurations (< 1: stable) [-].
     sample_period : float
         h [s].
     configurations : numpy.ndarray, shape (m, n)
@@ -144,10 +144,12 @@ def phi_functions(matrix: np.ndarray):
     Parameters
     ----------
     matrix : numpy.ndarray, shape (m, m)
+        A, dimensionless (h J for a period h and a Jacobian J) [-].
 
     Returns
     -------
     tuple of numpy.ndarray, each shape (m, m)
+        e^A, φ1(A), φ2(A) [-].
     """
     m = matrix.shape[0]
     augmented = np.zeros((3 * m, 3 * m))
@@ -234,8 +236,10 @@ def predict_error(
     configurations : array_like, shape (m, n), optional
         Configurations to linearise at [rad or m], e.g. samples of a reference; by default the
         zero configuration and ``samples`` drawn over the joint range (seeded by ``seed``).
-    samples, seed : int
-        For the default configurations.
+    samples : int
+        Number of configurations drawn for the default [count].
+    seed : int
+        Their seed.
     method : {"ab2", "exponential"}
         The step of :class:`~.discrete.StreamingObserver` to predict for.
 
