@@ -83,6 +83,15 @@ def test_observer_only_run_matches_simulate(robot):
     # initial error size (observed: a few 1e-9).
     np.testing.assert_allclose(errors, expected, rtol=0, atol=1e-6 * 0.5)
     assert np.all(np.diff(v0) <= 1e-9 * v0[0])  # V0 (13) never increases here (Theorem 1)
+    # V0 (13) recomputed from simulate()'s result, B1 at its q1(t)
+    m = observer.matrices
+    w = expected.reshape(-1, 4, n)
+    v0_expected = [
+        0.5 * (e[0] @ m.P1 @ e[0] + e[1] @ context.robot.B1(q) @ e[1] + e[2] @ m.P3 @ e[2]
+               + e[3] @ m.P4 @ e[3])
+        for e, q in zip(w, result.q1, strict=True)
+    ]  # fmt: skip
+    np.testing.assert_allclose(v0, v0_expected, rtol=1e-5)  # as the errors above, squared
 
 
 # ------------------------------------------------------------------------------ classification
