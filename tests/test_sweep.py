@@ -263,5 +263,10 @@ def test_no_run_inside_a_certified_radius_fails():
             k, radius, _ = plan.run(index)
             if any(r is not None and h and radius < r for r, h, _ in radii[k].values()):
                 inside += 1
-                assert context.run(index)["converged"], (robot, k, radius)
+                _, errors, v0, status, message, _ = context.trajectory(index)
+                record = classify(plan, context.times, errors, v0, status, message)
+                assert record["converged"], (robot, k, radius)
+                # V0 (13) never increases (Theorem 1), up to the integrator's error: rtol 1e-8
+                # on errors of size radius, so V0 to about 1e-7 of V0(0).
+                assert np.all(np.diff(v0) <= 1e-7 * v0[0]), (robot, k, radius)
         assert inside > 0  # the certificates cover some of the grid on both robots
