@@ -42,7 +42,8 @@ from flexobs.paper.examples import EXAMPLE2_CASES
 PENDULUM = NOTEBOOK_DIR / "01_elastic_pendulum.ipynb"
 PUMA = NOTEBOOK_DIR / "02_puma560.ipynb"
 OWN_ROBOT = NOTEBOOK_DIR / "03_your_robot_your_data.ipynb"
-EXPECTED = (PENDULUM, PUMA, OWN_ROBOT)
+REGION = NOTEBOOK_DIR / "04_region_of_attraction.ipynb"
+EXPECTED = (PENDULUM, PUMA, OWN_ROBOT, REGION)
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
 
 # Two runs of the same configuration, one in the notebook's kernel and one in the command's
@@ -85,6 +86,11 @@ def puma(executed):
 @pytest.fixture(scope="module")
 def own_robot(executed):
     return executed(OWN_ROBOT)
+
+
+@pytest.fixture(scope="module")
+def region(executed):
+    return executed(REGION)
 
 
 def _load_runs(folder: Path, pattern: str) -> dict:
@@ -657,3 +663,146 @@ def test_own_robot_prose(own_robot, cli_own_robot):
     assert own_robot["key"]["link_ranking"] == sorted(errors, key=lambda k: errors[k]["link_rms"])
     assert "20 Hz low-pass, the default" in prose(document, "## 5.")
     assert flexobs.FiniteDifference(robot).describe()["cutoff"] == [20.0] * robot.nv
+
+
+# ---------------------------------------------------------------------------- 04: region
+SUMMARY_FIELDS = (
+    "k1", "runs", "converged", "measured_radius", "first_failure", "median_rate",
+    "paper_radius", "sharp_radius", "paper_holds", "sharp_holds",
+)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def cli_certify_grid(region, tmp_path_factory):
+    """The notebook's ``flexobs certify`` over its k1 grid: the JSON."""
+    import json
+
+    arguments = shell_command(markdown_cell(region["document"], "## 1."), "certify")
+    folder = tmp_path_factory.mktemp("cli_certify_grid")
+    run_cli(arguments, folder)
+    return json.loads((folder / option(arguments, "--json")).read_text(encoding="utf-8"))
+
+
+@pytest.fixture(scope="module")
+def cli_sweep(region, tmp_path_factory):
+    """The notebook's ``flexobs sweep``: its summary and its sweep file."""
+    import json
+
+    from flexobs.sweep import read_sweep
+
+    commands = shell_commands(markdown_cell(region["document"], "## 3."), "sweep")
+    (arguments,) = [command for command in commands if "--scheduler" not in command]
+    folder = tmp_path_factory.mktemp("cli_sweep")
+    run_cli(arguments, folder)
+    summary = json.loads((folder / option(arguments, "--summary")).read_text(encoding="utf-8"))
+    return summary, read_sweep(folder / option(arguments, "--out"))
+
+
+def test_region_certificates_are_the_commands(region, cli_certify_grid):
+    mine = region["key"]["certificates"]
+    rows = {f"{row['k1']:g}": row for row in cli_certify_grid["rows"]}
+    assert sorted(mine, key=float) == sorted(rows, key=float) and len(mine) == 7
+    for k1, numbers in mine.items():
+        for bound in ("paper", "sharp"):
+            theirs = rows[k1][bound]
+            for name, value in numbers[bound].items():
+                expected = math.inf if theirs[name] is None else theirs[name]
+                # The same functions on the same robot, gains and seeded bounds: rounding only.
+                assert value == pytest.approx(expected, rel=1e-12), (k1, bound, name)
+
+
+def test_region_certificate_claims(region, cli_certify_grid):
+    text = prose(region["document"], "## 1.")
+    rows = sorted(cli_certify_grid["rows"], key=lambda row: row["k1"])
+    k1 = [row["k1"] for row in rows]
+    paper = [row["paper"]["radius"] or 0.0 for row in rows]
+    sharp = [row["sharp"]["radius"] for row in rows]
+    threshold = rows[0]["paper"]["k1_any_region"]
+    # "it certifies no region at all below k1_any_region (printed), and a radius growing with
+    # k1 above it"
+    assert "it certifies no region at all below `k1_any_region` (printed)" in text
+    assert k1[0] < threshold < k1[-1]
+    for value, radius, row in zip(k1, paper, rows, strict=True):
+        assert (radius > 0) == (value > threshold) == row["paper"]["holds"], value
+    above = [radius for value, radius in zip(k1, paper, strict=True) if value > threshold]
+    assert len(above) >= 2 and all(np.diff(above) > 0)
+    printed = "".join(region["printed"])
+    line = re.search(rf"k1 > k1_any_region = ({NUMBER}) 1/s", printed)
+    assert line and agrees_to_digits(line[1], threshold, 4)
+    # "the sharp certificate certifies a region for every k1 of the grid, with a radius that
+    # grows with k1, in proportion to it from k1 = 1e4 1/s on (radius / k1 no longer changes
+    # there at the digits printed)"
+    assert "certifies a region for every k1 of the grid" in text
+    assert all(row["sharp"]["holds"] for row in rows) and all(radius > 0 for radius in sharp)
+    assert all(np.diff(sharp) > 0)
+    assert "in proportion to it from k1 = 1e4 1/s on" in text
+    ratios = {f"{r / value:.3e}" for value, r in zip(k1, sharp, strict=True) if value >= 1e4}
+    assert len(ratios) == 1, ratios
+    assert f"{sharp[3] / k1[3]:.3e}" not in ratios  # and it still changed before 1e4
+
+
+def test_region_sweep_is_the_commands(region, cli_sweep):
+    summary, (header, records) = cli_sweep
+    mine = region["key"]["sweep"]
+    theirs = summary["summary"]
+    assert [row["k1"] for row in mine] == [row["k1"] for row in theirs]
+    for mine_row, their_row in zip(mine, theirs, strict=True):
+        for name in SUMMARY_FIELDS:
+            expected = their_row[name]
+            if isinstance(expected, float):
+                # The runs are deterministic whichever executor ran them (Dask here, local
+                # processes there): the same numbers but for the last bits.
+                assert mine_row[name] == pytest.approx(expected, rel=1e-9), name
+            else:
+                assert mine_row[name] == expected, name
+    from flexobs.sweep import read_sweep
+
+    my_header, my_records = read_sweep(region["folder"] / "sweep.jsonl")
+    assert my_header["plan"] == header["plan"] and my_header["directions"] == header["directions"]
+    assert sorted(my_records) == sorted(records)
+    for index, record in records.items():
+        assert my_records[index]["status"] == record["status"], index
+
+
+def test_region_sweep_claims(region, cli_sweep, cli_certify_grid):
+    text = prose(region["document"], "## 2.")
+    summary, (header, records) = cli_sweep
+    plan = header["plan"]
+    # "from initial errors ... for each radius and each random unit direction ... over 1 s"
+    assert "over 1 s" in text and plan["t_final"] == 1.0
+    assert "a tenth of V0(0)" in text and plan["converge_fraction"] == 0.1
+    assert plan["directions"] == 2 and len(plan["radii"]) == 4 and len(records) == 24
+    assert "With two directions and four radii" in text and "24 runs" in text
+    assert "three values of k1" in prose(region["document"], "# The region")
+    assert len(plan["k1"]) == 3
+    # "for every k1 the measured radius is at least the sharp certified one, and that at least
+    # the paper's (which is 0 at these k1)"
+    for row in summary["summary"]:
+        assert row["measured_radius"] is not None
+        assert row["measured_radius"] >= row["sharp_radius"] >= row["paper_radius"] == 0.0
+    # §1: "Both are far below what the sweep of §2 measures": at least 100 times below.
+    assert "Both are far below what the sweep of §2 measures" in prose(region["document"], "## 1.")
+    for row in summary["summary"]:
+        assert row["measured_radius"] > 100 * row["sharp_radius"]
+    # "a LocalCluster of two worker processes"
+    assert "a `LocalCluster` of two worker processes" in text
+    cell = next(
+        cell for cell in region["document"].cells
+        if cell.cell_type == "code" and "LocalCluster(" in cell.source
+    )  # fmt: skip
+    assert "n_workers=2" in cell.source and "scheduler=cluster.scheduler_address" in cell.source
+
+
+def test_region_dask_commands_are_valid(region):
+    """The cluster commands of §3 parse: each option is one that flexobs sweep takes."""
+    text = markdown_cell(region["document"], "## 3.")
+    commands = shell_commands(text, "sweep")
+    assert len(commands) == 2
+    cluster = next(command for command in commands if "--scheduler" in command)
+    assert option(cluster, "--scheduler").startswith("tcp://")
+    from flexobs.cli import build_parser
+
+    parser = build_parser()
+    for command in commands:
+        parsed = parser.parse_args(command)
+        assert parsed.robot == "puma560"
