@@ -584,7 +584,7 @@ def sweep_times() -> dict:
     timed("1 local worker", run_local(plan, chunks, 1))
     timed("2 local workers", run_local(plan, chunks, 2))
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:  # fmt: skip
+                      dashboard_address=":0") as cluster, Client(cluster) as client:  # fmt: skip
         client.run(warm, description)
         timed("Dask LocalCluster, 2 workers", run_dask(plan, chunks, client))
     big = SweepPlan("puma560", k1=[30.0, 100.0, 300.0, 1000.0, 3000.0],

@@ -195,7 +195,7 @@ def test_dask_local_cluster_gives_the_same_records(tmp_path):
 
     local = run_sweep(SMALL, tmp_path / "local.jsonl", workers=1, certificates=False)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                      dashboard_address=None) as cluster:  # fmt: skip
+                      dashboard_address=":0") as cluster:  # fmt: skip
         remote = run_sweep(SMALL, tmp_path / "dask.jsonl", scheduler=cluster.scheduler_address,
                            certificates=False)  # fmt: skip
     assert _strip(remote.records) == _strip(local.records)

@@ -22,11 +22,14 @@ Method
 ------
 LSODA (Adams while non-stiff, BDF with the analytical Jacobian
 :meth:`Observer.derivative_jacobian` once stiff), rtol 1e-8, atol 1e-10 by default. Measured
-on two shared cores, evaluations and time per run of 2 s, LSODA against DOP853 (step capped at
-5 / ρ, the closed loop's rule): pendulum k1 = 100, 1e3, 1e4: 0.5k, 0.3k, 0.3k evaluations
-(0.02-0.03 s) against 0.7k, 5.5k, 49k (0.08, 0.4, 2.5 s); PUMA 560 k1 = 100, 1e3, 1e4: 1.5k,
-1.1k, 0.8k (0.05-0.11 s), against 1.9k (0.16 s) at k1 = 100. The x̃2 modes decay like k1,
-which makes the observer stiff for large k1, and LSODA switches to BDF by itself.
+on two shared cores (before the time-only terms were tabulated, which halved every time
+below), evaluations and time per run of 2 s, LSODA against DOP853 with its step capped at
+5 / ρ (the closed loop's rule): pendulum, k1 = 100, 1e3, 1e4: 0.5k, 0.3k, 0.3k evaluations
+(0.02-0.03 s) against 0.7k, 5.5k, 49k (0.08, 0.4, 2.5 s); PUMA 560, k1 = 100, 1e3, 1e4:
+1.5k, 1.1k, 0.8k (0.05-0.11 s), against 1.9k (0.16 s) at k1 = 100. The x̃2 modes decay like
+k1, which makes the observer stiff for large k1, and LSODA switches to BDF by itself. Small
+k1 costs more on the PUMA (7-9k evaluations at k1 = 3 or 10): the wrist's x̃1-x̃2 modes,
+λ² + (k1 + 1) λ + P1 / B1 ≈ 0 with B1 ≈ 4e-5 kg·m², are then lightly damped oscillations.
 
 Classification
 --------------
