@@ -105,7 +105,8 @@ class GainDesign:
     rate : float
         Slowest decay rate of the designed gains' discretised error dynamics [1/s].
     max_sample_period : float
-        The largest sample period at which the designed gains' AB2 observer is stable [s].
+        The largest sample period at which the designed gains' sampled observer is stable, for
+        ``method`` [s]: inf for the exponential step.
     sample_period : float
         The period designed for [s].
     required_rate : float
