@@ -228,7 +228,6 @@ def _check_constraints(robot, design, rate: float) -> None:
         eigenvalues = np.linalg.eigvals(J)
         assert -np.max(eigenvalues.real) >= rate * (1 - 1e-9)
         fastest = max(fastest, float(np.max(np.abs(eigenvalues.imag))))
-    print("fastest oscillation h |Im λ| =", fastest * H)
     assert design.rate >= rate and design.method == "exponential"
     assert max_sample_period(observer, method="exponential") == np.inf
     # no error mode oscillates beyond the Nyquist rate (aliasing), on the coupled robot too
