@@ -70,6 +70,47 @@ def test_pendulum_certificate_by_hand_p1_30_and_given_values(pendulum) -> None:
     assert "too small for any region" in c.explanation and "125" in c.explanation
 
 
+@pytest.mark.parametrize(
+    "free, expected",
+    [
+        # Q1 = 2·0.2·1 = 0.4, Q2 = 2·3·2 = 12, k2 λm(P4) = 10·0.5 = 5:
+        # β0 = min(½·100·0.4, 0.2, 6, 5) = 0.2 = γ3; γ1 = ½ min(1, 0.4, 2, 0.5) = 0.2,
+        # γ2 = ½ max(1, 0.4, 2, 0.5) = 1, rate = 0.2 / 2 = 0.1.
+        ({"P1": 1.0, "H11": 0.2, "P3": 2.0, "H32": 3.0, "P4": 0.5}, (0.2, 0.2, 1.0, 0.2, 0.1)),
+        # Q1 = 2·1·4 = 8, Q2 = 2·0.1·1 = 0.2, k2 λm(P4) = 10·0.03 = 0.3:
+        # β0 = min(20, 4, 0.1, 0.3) = 0.1 = γ3; γ1 = ½ min(4, 0.4, 1, 0.03) = 0.015,
+        # γ2 = ½ max(4, 0.4, 1, 0.03) = 2, rate = 0.1 / 4 = 0.025.
+        ({"P1": 4.0, "H11": 1.0, "P3": 1.0, "H32": 0.1, "P4": 0.03}, (0.1, 0.015, 2.0, 0.1, 0.025)),
+        # Q1 = 2, Q2 = 2, k2 λm(P4) = 10·0.02 = 0.2: β0 = min(20, 1, 1, 0.2) = 0.2 = γ3;
+        # γ1 = ½ min(1, 0.4, 1, 0.02) = 0.01, γ2 = ½ max(1, 0.4, 1, 0.02) = 0.5, rate 0.2.
+        ({"P4": 0.02}, (0.2, 0.01, 0.5, 0.2, 0.2)),
+    ],
+)
+def test_gammas_by_hand_when_each_term_decides(pendulum, free, expected) -> None:
+    """The pendulum (B1m = B1M = 0.4, C1M = 0) with k1 = 100, k2 = 10 and gains chosen so that
+    a different term of γ1, γ2, γ3 is the extreme each time. β0 = 3 given leaves γ3 to the
+    other terms (the expected γ3 and rate hold for both β0)."""
+    gains = flexobs.ObserverGains(k1=100.0, k2=10.0, **free)
+    c = certify(pendulum, gains, 0.6)
+    assert (c.beta0, c.gamma1, c.gamma2, c.gamma3, c.rate) == pytest.approx(expected, rel=1e-12)
+    c = certify(pendulum, gains, 0.6, 3.0)
+    assert (c.gamma3, c.rate) == pytest.approx(expected[3:], rel=1e-12)
+
+
+def test_q1_and_q2_of_22_for_full_matrices(ur5) -> None:
+    """λm(Q1), λm(Q2) with Q1 = H11ᵀ P1 + P1 H11 and Q2 = H32ᵀ P3 + P3 H32 (22), for
+    non-symmetric, non-commuting H11 and H32."""
+    n = ur5.nv
+    rng = np.random.default_rng(22)
+    P1, P3 = np.diag(rng.uniform(1, 3, n)), np.diag(rng.uniform(1, 3, n))
+    H11 = np.eye(n) + np.triu(rng.uniform(0, 0.3, (n, n)), 1)
+    H32 = 2 * np.eye(n) + np.tril(rng.uniform(0, 0.3, (n, n)), -1)
+    gains = flexobs.ObserverGains(k1=100.0, k2=10.0, P1=P1, P3=P3, H11=H11, H32=H32)
+    c = certify(ur5, gains, 1.0)
+    assert c.lambda_Q1 == pytest.approx(np.linalg.eigvalsh(H11.T @ P1 + P1 @ H11)[0], rel=1e-12)
+    assert c.lambda_Q2 == pytest.approx(np.linalg.eigvalsh(H32.T @ P3 + P3 @ H32)[0], rel=1e-12)
+
+
 def test_puma_paper_certificate_against_an_independent_recomputation(puma) -> None:
     """Example 2 case 1: P1 = diag(1, 170, 50, 1, 1, 1), H32 = diag(1, 30, 25, 1, 1, 1),
     P3 = P4 = H11 = I: λm(P1) = 1, λM(P1) = 170, Q1 = 2 P1, Q2 = 2 H32, λm(Q1) = λm(Q2) = 2."""
@@ -125,34 +166,69 @@ def _worst_direction(N: np.ndarray, rng: np.random.Generator) -> tuple[float, np
     return best, best_u
 
 
-def test_sharp_certificate_meets_the_brute_force_condition(puma) -> None:
-    """λm(k1 B1(q) + sym C1(q, v)) >= β0 for random q in range and random ‖v‖ <= α1 + α2;
-    and at the sampled configuration where the certified speed is decided, the condition fails
-    just beyond it (at 1.1 (α1 + α2), the margin being 1.05), in the worst direction found
-    independently: the sharp certificate is safe and tight to its stated margin."""
-    c = certify(puma, flexobs.ObserverGains.example2(1), 1.0, bound="sharp")
+@pytest.mark.parametrize(("name", "beta0_share"), [("puma", None), ("ur5", 0.9)])
+def test_sharp_certificate_meets_the_brute_force_condition(
+    request: pytest.FixtureRequest, name: str, beta0_share
+) -> None:
+    """λm(k1 B1(q) + sym C1(q, v)) >= β0 for random q in range and random ‖v‖ <= α1 + α2.
+
+    At the sampled configuration that decides the certified speed, the exact speed limit
+    ρ*(q) = 1 / max_u ‖N(q, u)‖ is found independently (power iterations): the certified
+    speed times the margin 1.05 is at most ρ*(q), and at least ρ*(q) / 1.1 (the rigorous bound
+    in u is within 0.15 % of the maximum there); and (*) fails just beyond ρ*(q) in the worst
+    direction. The PUMA with Example 2 gains and the default β0; the UR5 with the paper's
+    gains and β0 = 0.9 k1 B1m, where A = k1 B1 - β0 I is near singular and its ρ depends on
+    β0 (18 % lower than with β0 = 0; on the PUMA the wrist's direction hardly enters N)."""
+    robot = request.getfixturevalue(name)
+    bounds = robot_bounds(robot)
+    beta0 = None if beta0_share is None else beta0_share * 100.0 * bounds.B1m
+    gains = flexobs.ObserverGains.example2(1) if name == "puma" else flexobs.ObserverGains.paper()
+    c = certify(robot, gains, 1.0, beta0, bound="sharp")
     assert c.holds
     speed = c.alpha1 + c.alpha2
     rng = np.random.default_rng(31)
-    lower, upper, _ = joint_box(puma)
-    for q in rng.uniform(lower, upper, (1000, puma.nv)):
-        u = rng.normal(size=puma.nv)
+    lower, upper, _ = joint_box(robot)
+    for q in rng.uniform(lower, upper, (1000, robot.nv)):
+        u = rng.normal(size=robot.nv)
         v = u / np.linalg.norm(u) * speed * rng.choice([1.0, rng.uniform()])
-        matrix = c.k1 * puma.B1(q) + np.tensordot(v, _sym_coriolis(puma, q), 1)
-        # rounding of eigvalsh: 1e-15 of ‖k1 B1‖ <= 5e-13, far below β0 = 1.9e-3
+        matrix = c.k1 * robot.B1(q) + np.tensordot(v, _sym_coriolis(robot, q), 1)
+        # rounding of eigvalsh: 1e-15 of ‖k1 B1‖ <= 5e-13, far below β0 >= 1.9e-3
         assert np.linalg.eigvalsh(matrix)[0] >= c.beta0 - 1e-12
-    bounds = robot_bounds(puma)
     samples = bounds.sample_set
     q_worst = samples.q[int(np.argmin(speed_limits(samples, c.k1, c.beta0)))]
-    D = _sym_coriolis(puma, q_worst)
-    B1 = puma.B1(q_worst)
-    eigenvalues, vectors = np.linalg.eigh(c.k1 * B1 - c.beta0 * np.eye(puma.nv))
+    D = _sym_coriolis(robot, q_worst)
+    B1 = robot.B1(q_worst)
+    eigenvalues, vectors = np.linalg.eigh(c.k1 * B1 - c.beta0 * np.eye(robot.nv))
     root = vectors @ np.diag(eigenvalues**-0.5) @ vectors.T
     norm, u = _worst_direction(np.array([root @ d @ root for d in D]), rng)
-    for factor, holds in ((1.0, True), (1.1, False)):
-        v = -u * speed * factor  # -u: N(v) has its large eigenvalue negative
+    exact = 1.0 / norm  # ρ*(q_worst), from above (power iterations find ‖N‖ from below)
+    widened = speed * (1.0 + bounds.safety_margin)
+    # Upper side: safety. Lower side: the local searches may find a configuration below every
+    # sample (measured: 2.7 % below on the UR5, 0.3 % on the PUMA), so 10 % is allowed.
+    assert exact / 1.1 <= widened <= exact * (1 + 1e-9)
+    for factor, holds in ((1.0, True), (1.01, False)):
+        v = -u * exact * factor  # -u: N(v) has its large eigenvalue negative
         smallest = np.linalg.eigvalsh(c.k1 * B1 + np.tensordot(v, D, 1))[0]
-        assert (smallest >= c.beta0) == holds, (factor, smallest, c.beta0, norm)
+        assert (smallest >= c.beta0 * (1 - 1e-9)) == holds, (factor, smallest, c.beta0)
+
+
+def test_sharp_k1_any_region_by_plain_bisection(puma) -> None:
+    """The certificate's bisection skips configurations it can prove do not decide; a plain
+    bisection over every sampled configuration must find the same k1 (to its 1e-6)."""
+    c = certify(puma, flexobs.ObserverGains.example2(1), 1.0, bound="sharp")
+    samples = robot_bounds(puma).sample_set
+    widen = 1.0 + robot_bounds(puma).safety_margin
+    low = c.beta0 / np.min(np.linalg.eigvalsh(samples.B1)[:, 0])
+    high = 2.0 * low
+    while np.min(speed_limits(samples, high, c.beta0)) / widen < c.alpha1:
+        low, high = high, 2.0 * high
+    while high - low > 1e-9 * high:
+        middle = 0.5 * (low + high)
+        if np.min(speed_limits(samples, middle, c.beta0)) / widen >= c.alpha1:
+            high = middle
+        else:
+            low = middle
+    assert c.k1_any_region == pytest.approx(high, rel=2e-6)
 
 
 @pytest.mark.parametrize("name", ["pendulum", "puma", "ur5"])

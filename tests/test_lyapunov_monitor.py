@@ -69,18 +69,27 @@ def _check_theorem_1(certificate, runs, decay: float) -> None:
 # ---------------------------------------------------------------------------------- (18)
 @pytest.mark.parametrize("example", [1, 2])
 def test_v0_dot_is_the_time_derivative_of_v0(example: int) -> None:
-    """Central differences of V0 at h = 1e-4 s: truncation (h/τ)²/6 ~ 2e-5 of V0' for the
-    fastest error mode τ = 1/k1 = 0.01 s, plus the integration error of V0 (rtol 1e-8)
-    divided by h, ~1e-6 of V0'; 1e-3 of max |V0'| covers both with room (measured: 6.5e-5
-    on both robots)."""
-    run_example = flexobs.examples.example1 if example == 1 else flexobs.examples.example2
-    run = run_example(1.0 if example == 1 else 1, t_final=0.05, sample_time=1e-4)
+    """From a random error with every component of order 0.1 (x̃2 0.5, x̃4 0.3; seeded), so
+    that each term of (18) counts. Central differences of V0 at h = 1e-4 s: truncation
+    (h ω)²/6 for the fastest error mode, the PUMA wrist's ω = sqrt(P1 / B1) ≈ 160 rad/s
+    (k1 = 100 on the pendulum), ~5e-5 of V0', plus the integration error of V0 (rtol 1e-8)
+    divided by h, ~1e-6 of V0'; 5e-4 of max |V0'| covers both (measured: 6e-5 and 7e-5). The
+    smallest term, k2 x̃4ᵀ P4 x̃4, reaches 0.017 (PUMA) and 0.08 (pendulum) of max |V0'|."""
+    setup = example1_setup(1.0) if example == 1 else example2_setup(1)
+    robot, observer, controller, x0, _ = setup
+    n = robot.nv
+    w0 = np.random.default_rng(example).uniform(-0.2, 0.2, (4, n))
+    w0[1] *= 5.0  # x̃2 of order 0.5, as in the paper's literal start: the C1 term counts
+    w0[3] *= 3.0  # x̃4 of order 0.3: the k2 term counts
+    run = flexobs.simulate(observer, controller, 0.05, x0, np.reshape(x0, (4, n)) - w0,
+                           plant=robot, sample_time=1e-4)  # fmt: skip
     trace = lyapunov_trace(run)
     differences = np.gradient(trace.V0, trace.t)
     inner = slice(1, -1)  # one-sided at the ends
     scale = np.max(np.abs(trace.V0_dot))
-    np.testing.assert_allclose(differences[inner], trace.V0_dot[inner], rtol=0, atol=1e-3 * scale)
-    assert scale > 1.0  # the errors move fast: the comparison is not between two zeros
+    np.testing.assert_allclose(differences[inner], trace.V0_dot[inner], rtol=0, atol=5e-4 * scale)
+    k2_term = observer.gains.k2 * np.sum(run.error[:, 3] ** 2, axis=1)  # P4 = I
+    assert np.max(k2_term) >= 5e-3 * scale  # ten times the tolerance
 
 
 def test_gains_come_from_the_result(pendulum) -> None:
