@@ -54,6 +54,19 @@ def test_plan_differences_name_the_field():
     assert difference == "k1 list differs: file has [30.0, 100.0], asked [30.0, 300.0]"
 
 
+def test_sweep_setups_are_the_paper_examples():
+    from flexobs.sweep.engine import example_setup
+
+    for robot_name, setup in (("pendulum", example1_setup(1.0)), ("puma560", example2_setup(1))):
+        robot, observer, controller, x0, _ = setup
+        mine = example_setup(robot_name)
+        assert mine[0].fingerprint() == robot.fingerprint()
+        assert mine[1].describe() == observer.gains.describe()
+        assert mine[2].describe() == observer.reference.describe()
+        assert mine[3].describe() == controller.describe()
+        np.testing.assert_array_equal(mine[4], np.ravel(x0))
+
+
 # ------------------------------------------------------------------ observer-only integration
 @pytest.mark.parametrize("robot", ["pendulum", "puma560"])
 def test_observer_only_run_matches_simulate(robot):

@@ -69,14 +69,25 @@ RUN_STATUSES = ("converged", "unconverged", "diverged", "failed")
 
 
 def example_setup(robot_name: str):
-    """Robot, base gains, reference, controller and initial plant state of a sweep's example."""
-    from ..paper.examples import example1_setup, example2_setup
+    """Robot, gains, reference, controller and initial plant state of a sweep's example.
+
+    The setups of :mod:`flexobs.paper.examples` (a later layer, so rebuilt here from the same
+    parts; a test checks that they agree): Example 1 with P1 = H21 = 1, Example 2 case 1, the
+    TrackingController, the robot at rest at q = 0.
+    """
+    from ..estimators.gains import ObserverGains
+    from ..model.reference import SigmoidReference
+    from ..model.registry import elastic_pendulum, puma560
+    from ..simulation.controller import TrackingController
 
     if robot_name == "pendulum":
-        robot, observer, controller, x0, _ = example1_setup(1.0)
+        robot, gains = elastic_pendulum(), ObserverGains.example1(1.0)
+        reference = SigmoidReference([1.0])
     else:
-        robot, observer, controller, x0, _ = example2_setup(1)
-    return robot, observer.gains, observer.reference, controller, np.asarray(x0, float).ravel()
+        robot, gains = puma560(), ObserverGains.example2(1)
+        reference = SigmoidReference([0.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+    controller = TrackingController(robot, reference)
+    return robot, gains, reference, controller, np.zeros(4 * robot.nv)
 
 
 class SweepContext:
