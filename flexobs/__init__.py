@@ -12,6 +12,10 @@ robots" on Pinocchio models of the rigid links. It is grouped by concept, and da
                          (finite differences, high-gain observer, EKF), estimation of logs
     flexobs.simulation   controllers, the closed loop, simulate, the integrator choice, and
                          sampled-data runs recorded through sensors
+    flexobs.theory       Theorem 1 in numbers: robot bounds B1m, B1M, C1M, the paper's and a
+                         sharp certificate, the Lyapunov monitor V0(t)
+    flexobs.sweep        the measured region of attraction: many observer runs against one
+                         plant run, on local processes or a Dask cluster
     flexobs.viewer       meshcat replay
     flexobs.paper        the paper's examples (also flexobs.examples), reproduction, figures
     flexobs.cli          the ``flexobs`` command
@@ -21,7 +25,7 @@ The public API is at the top level (``flexobs.Observer``, ``flexobs.simulate``, 
 
 import sys
 
-from . import estimators, io, model, paper, sensors, simulation
+from . import estimators, io, model, paper, sensors, simulation, sweep, theory
 from .compare import Comparison, run_comparison
 from .errors import (
     ArgumentError,
@@ -80,6 +84,9 @@ from .simulation.controller import (
     ZeroController,
 )
 from .simulation.sampled import SensorRun, record
+from .sweep import K1Summary, SweepPlan, SweepResult, plot_sweep, read_sweep, run_sweep
+from .theory import Certificate, LyapunovTrace, RobotBounds, certify, lyapunov_trace, robot_bounds
+from .theory.figures import plot_lyapunov
 from .viewer import ReplayScene, build_scene, replay
 
 # The 0.1 module paths keep working: ``import flexobs.models``, ``from flexobs.observer import
@@ -124,6 +131,7 @@ __all__ = [
     "ArgumentError",
     "ArgumentTypeError",
     "CallableReference",
+    "Certificate",
     "ClosedLoop",
     "Comparison",
     "ConstantReference",
@@ -139,7 +147,9 @@ __all__ = [
     "GainError",
     "HighGainObserver",
     "JointSensors",
+    "K1Summary",
     "LogError",
+    "LyapunovTrace",
     "MeshNotFoundError",
     "ModelError",
     "Observer",
@@ -151,6 +161,7 @@ __all__ = [
     "ReplayOutputError",
     "ReplayScene",
     "ResultFileError",
+    "RobotBounds",
     "SampleError",
     "SampledReference",
     "SensorError",
@@ -162,10 +173,13 @@ __all__ = [
     "SimulationResult",
     "StreamingEstimator",
     "StreamingObserver",
+    "SweepPlan",
+    "SweepResult",
     "TrackingController",
     "URDFError",
     "ZeroController",
     "build_scene",
+    "certify",
     "cli",
     "design_gains",
     "estimate_log",
@@ -173,21 +187,29 @@ __all__ = [
     "examples",
     "io",
     "load_result",
+    "lyapunov_trace",
     "make_estimator",
     "max_sample_period",
     "model",
     "models",
     "paper",
     "plot_estimates",
+    "plot_lyapunov",
+    "plot_sweep",
     "predict_error",
     "read_estimates",
     "read_log",
+    "read_sweep",
     "record",
     "replay",
+    "robot_bounds",
     "run_comparison",
+    "run_sweep",
     "sensors",
     "simulate",
     "simulation",
+    "sweep",
+    "theory",
     "write_bag",
     "write_log",
 ]
