@@ -730,15 +730,17 @@ def test_region_certificate_claims(region, cli_certify_grid):
     line = re.search(rf"k1 > k1_any_region = ({NUMBER}) 1/s", printed)
     assert line and agrees_to_digits(line[1], threshold, 4)
     # "the sharp certificate certifies a region for every k1 of the grid, with a radius that
-    # grows with k1, in proportion to it from k1 = 1e4 1/s on (radius / k1 no longer changes
-    # there at the digits printed)"
+    # grows with k1, and at large k1 in proportion to it: radius / k1 changes by less than
+    # 0.1 % from k1 = 1e3 1/s on"
     assert "certifies a region for every k1 of the grid" in text
     assert all(row["sharp"]["holds"] for row in rows) and all(radius > 0 for radius in sharp)
     assert all(np.diff(sharp) > 0)
-    assert "in proportion to it from k1 = 1e4 1/s on" in text
-    ratios = {f"{r / value:.3e}" for value, r in zip(k1, sharp, strict=True) if value >= 1e4}
-    assert len(ratios) == 1, ratios
-    assert f"{sharp[3] / k1[3]:.3e}" not in ratios  # and it still changed before 1e4
+    assert "changes by less than 0.1 % from k1 = 1e3 1/s on" in text
+    ratios = np.array(sharp) / np.array(k1)
+    large = ratios[np.array(k1) >= 1e3]
+    assert len(large) >= 3 and large.max() / large.min() - 1 < 1e-3
+    with_100 = ratios[np.array(k1) >= 100]  # the tightest statement: not from 100 on
+    assert with_100.max() / with_100.min() - 1 >= 1e-3
 
 
 def test_region_sweep_is_the_commands(region, cli_sweep):
