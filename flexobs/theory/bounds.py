@@ -51,7 +51,10 @@ from ..model.robot import ElasticRobot
 __all__ = [
     "BoundEstimate",
     "RobotBounds",
+    "SampleSet",
     "robot_bounds",
+    "joint_box",
+    "local_minimum",
     "coriolis_slices",
     "coriolis_gain",
     "SAFETY_MARGIN",
@@ -421,7 +424,7 @@ def _evaluate(robot: ElasticRobot, q: np.ndarray):
     return B1, eigenvalues, float(coriolis_gain(slices)), 0.5 * (slices + slices.transpose(0, 2, 1))
 
 
-def _refine(
+def local_minimum(
     function, starts: np.ndarray, lower, upper, sampled, *, tolerance=1e-10, evaluations=2000
 ) -> tuple[float, np.ndarray]:
     """Smallest ``function`` found by bounded Powell searches over the sampled coordinates.
@@ -483,7 +486,7 @@ def _sampled_bounds(robot, lower, upper, sampled, samples, seed, margin) -> Robo
         ("B1M", neg_max_eig, largest, -1.0),
         ("C1M", neg_gain, gain, -1.0),
     ):
-        refined, at = _refine(function, worst(values, sign), lower, upper, sampled)
+        refined, at = local_minimum(function, worst(values, sign), lower, upper, sampled)
         index = int(np.argmin(sign * values))
         sample_value = sign * values[index]
         if sample_value <= refined:

@@ -82,7 +82,7 @@ from ..estimators.gains import ObserverGains
 from ..io.results import SimulationResult
 from ..model.reference import as_reference
 from ..model.robot import ElasticRobot
-from .bounds import RobotBounds, SampleSet, _refine, coriolis_slices, robot_bounds
+from .bounds import RobotBounds, SampleSet, coriolis_slices, local_minimum, robot_bounds
 
 __all__ = ["Certificate", "certify", "BOUNDS", "ALPHA1_MARGIN", "speed_limits"]
 
@@ -248,7 +248,7 @@ def _sharp_min_speed(robot, bounds: RobotBounds, k1: float, beta0: float):
         return float(speed_limits(_point_samples(robot, q), k1, beta0)[0])
 
     # ρ to 1e-6 is ample beside the 5 % margin; each evaluation costs n + 1 dynamics calls.
-    refined, at = _refine(limit_at, starts, lower, upper, sampled, tolerance=1e-6,
+    refined, at = local_minimum(limit_at, starts, lower, upper, sampled, tolerance=1e-6,
                           evaluations=400)  # fmt: skip
     if refined >= smallest:
         return smallest, samples
@@ -462,29 +462,8 @@ def certify(
         largest, k1_any, needs = _paper_region(k1, alpha1, beta0, B1m, C1M)
     else:
         largest, k1_any, needs = _sharp_region(robot, bounds, k1, alpha1, beta0)
-    problems = []
-    if alpha2 is None:
-        alpha2 = max(largest, 0.0)
-        if not alpha2 > 0:
-            k1_min = k1_any
-        elif bound == "sharp" and not math.isinf(alpha2):
-            k1_min = k1  # α2 is the largest (*) allows at this k1
-        else:
-            k1_min = needs(alpha2)
-        if not alpha2 > 0:
-            problems.append(
-                f"k1 = {k1:.6g} 1/s is too small for any region: the {bound} certificate needs "
-                f"k1 > {k1_any:.6g} 1/s at alpha1 = {alpha1:.6g} rad/s, beta0 = {beta0:.6g}"
-                + (" ((β0 + C1M α1) / B1m, bound (21) at α2 = 0)" if bound == "paper" else "")
-            )
-    else:
-        k1_min = needs(alpha2)
-        if not alpha2 <= largest:
-            problems.append(
-                f"k1 = {k1:.6g} 1/s is below k1_min = {k1_min:.6g} 1/s, what the {bound} "
-                f"certificate needs for alpha2 = {alpha2:.6g} rad/s"
-            )
-            alpha2 = 0.0  # nothing is certified
+    alpha2, k1_min, problems = _certified_region(bound, k1, alpha1, alpha2, beta0, largest,
+                                                 k1_any, needs)  # fmt: skip
     for name, value in (("Q1 = H11ᵀ P1 + P1 H11", lambda_Q1), ("Q2 = H32ᵀ P3 + P3 H32", lambda_Q2)):
         if not value > 0:
             problems.append(
@@ -522,6 +501,33 @@ def certify(
         holds=not problems,
         explanation="; ".join(problems),
     )
+
+
+def _certified_region(bound, k1, alpha1, alpha2, beta0, largest, k1_any, needs):
+    """(α2 certified, k1_min, problems) from the largest α2 allowed and a requested one."""
+    problems = []
+    if alpha2 is None:  # the largest region
+        alpha2 = max(largest, 0.0)
+        if not alpha2 > 0:
+            k1_min = k1_any
+            problems.append(
+                f"k1 = {k1:.6g} 1/s is too small for any region: the {bound} certificate needs "
+                f"k1 > {k1_any:.6g} 1/s at alpha1 = {alpha1:.6g} rad/s, beta0 = {beta0:.6g}"
+                + (" ((β0 + C1M α1) / B1m, bound (21) at α2 = 0)" if bound == "paper" else "")
+            )
+        elif bound == "sharp" and not math.isinf(alpha2):
+            k1_min = k1  # α2 is the largest (*) allows at this k1
+        else:
+            k1_min = needs(alpha2)
+        return alpha2, k1_min, problems
+    k1_min = needs(alpha2)
+    if not alpha2 <= largest:
+        problems.append(
+            f"k1 = {k1:.6g} 1/s is below k1_min = {k1_min:.6g} 1/s, what the {bound} "
+            f"certificate needs for alpha2 = {alpha2:.6g} rad/s"
+        )
+        alpha2 = 0.0  # nothing is certified
+    return alpha2, k1_min, problems
 
 
 def _paper_region(k1, alpha1, beta0, B1m, C1M):
