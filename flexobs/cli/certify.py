@@ -235,7 +235,10 @@ def run_certify(args: argparse.Namespace) -> int:
         f"C1M = {bounds.C1M:.4g} kg·m² ({how}; {bounds.seconds:.2g} s)"
     )
     print(f"gains {gains_name}; alpha1 = {first.alpha1:.4g} rad/s ({first.alpha1_source})")
-    print(f"beta0: {first.beta0_source}; k1_any: the smallest k1 for which a region exists")
+    print(
+        f"beta0: {first.beta0_source}; k1_any: the smallest k1 for which a region exists, with "
+        "the row's beta0 held"
+    )
     print(certify_table(rows, names))
     for row in rows:
         for name in names:
