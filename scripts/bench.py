@@ -69,6 +69,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import itertools
 import json
 import os
 import platform
@@ -259,6 +260,7 @@ def _estimator_cases(samples: int) -> dict:
         for label, name, options in (
             ("observer (ab2)", "observer", {}),
             ("observer (rk4)", "observer", {"method": "rk4"}),
+            ("observer (exponential)", "observer", {"method": "exponential"}),
             ("finite-difference", "finite-difference", {}),
             ("high-gain", "high-gain", {}),
             ("ekf", "ekf", {}),
@@ -370,7 +372,7 @@ def estimate_throughput(rows: int) -> dict:
 
 
 def design_times() -> dict:
-    """Wall time [s] of design_gains for the PUMA 560 and the Panda, with the result's figures."""
+    """Wall time [s] of design_gains for the PUMA 560 and the Panda, for each discretisation."""
     from flexobs.estimators.design import design_gains
     from flexobs.model.registry import example_robot, puma560
     from flexobs.sensors import Sensors
@@ -383,11 +385,12 @@ def design_times() -> dict:
         ),
     }
     results = {}
-    for name, (robot, sensors) in robots.items():
+    methods = ("ab2", "exponential")
+    for (name, (robot, sensors)), method in itertools.product(robots.items(), methods):
         started = time.perf_counter()
-        design = design_gains(robot, sensors)
+        design = design_gains(robot, sensors, method=method)
         wall = time.perf_counter() - started
-        results[name] = {
+        results[f"{name}, {method}"] = {
             "joints": robot.nv,
             "wall_s": wall,
             "rate": design.rate,
@@ -678,7 +681,7 @@ def main(argv: list[str] | None = None) -> int:
         report["estimate_throughput"] = throughput
         designs = design_times()
         for name, row in designs.items():
-            print(f"design_gains on {name} ({row['joints']} joints): {row['wall_s']:.2f} s, "
+            print(f"design_gains on {name} step ({row['joints']} joints): {row['wall_s']:.2f} s, "
                   f"slowest rate {row['rate']:.3g} 1/s")  # fmt: skip
         report["design"] = designs
     if args.runs or args.reproduce:
