@@ -469,6 +469,11 @@ def test_puma_cases_prose(puma, cli_example2):
         for name in ("q1", "q1_dot", "q2", "q2_dot"):  # "at rest at q = 0"
             np.testing.assert_array_equal(getattr(result, name)[0], 0.0, err_msg=name)
         assert result.t[-1] == 10.0
+        # The introduction's "qd(t) = tanh(t/2) on links 2 and 3" (the others at 0).
+        qd = result.reference[:, 0]  # (N, n): qd, of (qd, qd', qd'')
+        for joint in (1, 2):
+            np.testing.assert_allclose(qd[:, joint], np.tanh(result.t / 2), rtol=0, atol=1e-14)
+        np.testing.assert_array_equal(qd[:, [0, 3, 4, 5]], 0.0)
         # "x̂2(0) = x̂4(0) = 0.01 on links 2 and 3 in the error coordinates (6)"
         x_hat_error_coordinates = result.x_hat[0]
         np.testing.assert_allclose(x_hat_error_coordinates[[1, 3]][:, [1, 2]], 0.01, atol=1e-15)
@@ -726,6 +731,15 @@ def test_region_certificate_claims(region, cli_certify_grid):
         assert (radius > 0) == (value > threshold) == row["paper"]["holds"], value
     above = [radius for value, radius in zip(k1, paper, strict=True) if value > threshold]
     assert len(above) >= 2 and all(np.diff(above) > 0)
+    # "the link-speed bound α1 (the reference's peak speed plus 20 %)": qd' = ½ sech²(t/2) on
+    # links 2 and 3 peaks at t = 0, ‖qd'‖ = ½ √2.
+    for row in rows:
+        for bound in ("paper", "sharp"):
+            assert row[bound]["alpha1"] == pytest.approx(1.2 * 0.5 * math.sqrt(2), rel=1e-9)
+    # "whose smallest link inertia B1m is small against its Coriolis bound C1M"
+    assert "whose smallest link inertia B1m is small against its Coriolis bound C1M" in text
+    bounds = cli_certify_grid["bounds"]
+    assert bounds["B1m"] < bounds["C1M"] / 10
     printed = "".join(region["printed"])
     line = re.search(rf"k1 > k1_any_region = ({NUMBER}) 1/s", printed)
     assert line and agrees_to_digits(line[1], threshold, 4)
@@ -808,3 +822,20 @@ def test_region_dask_commands_are_valid(region):
     for command in commands:
         parsed = parser.parse_args(command)
         assert parsed.robot == "puma560"
+
+
+def test_region_cluster_commands_exist():
+    """``dask scheduler`` and ``dask worker ... --nworkers --nthreads`` of §3 are Dask's."""
+    import subprocess
+    import sys
+
+    dask = Path(sys.executable).with_name("dask")
+    scheduler = subprocess.run(
+        [str(dask), "scheduler", "--help"], capture_output=True, text=True, timeout=120
+    )
+    assert scheduler.returncode == 0, scheduler.stderr
+    worker = subprocess.run(
+        [str(dask), "worker", "--help"], capture_output=True, text=True, timeout=120
+    )
+    assert worker.returncode == 0, worker.stderr
+    assert "--nworkers" in worker.stdout and "--nthreads" in worker.stdout
