@@ -11,6 +11,7 @@ and V0 never increases along them.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -112,8 +113,16 @@ def test_region_mask_and_plot(tmp_path, pendulum) -> None:
     )
     np.testing.assert_array_equal(trace.inside_region, expected)
     assert not trace.inside_region[0] and trace.inside_region[-1]  # leaves, comes back
+    import matplotlib
+
+    backend = matplotlib.get_backend()
     figure = plot_lyapunov(trace, tmp_path / "v0.png")
     assert (tmp_path / "v0.png").stat().st_size > 10_000
+    # Drawn without pyplot: the process's backend (a notebook's inline one) is left alone.
+    assert matplotlib.get_backend() == backend
+    assert (
+        "matplotlib.pyplot" not in sys.modules or not sys.modules["matplotlib.pyplot"].get_fignums()
+    )
     shaded = [patch for patch in figure.axes[0].patches]
     assert len(shaded) >= 1  # the span outside region (20)
 

@@ -1,4 +1,9 @@
-"""Plots of the Lyapunov monitor; matplotlib is imported only when a plot is drawn."""
+"""Plots of the Lyapunov monitor; matplotlib is imported only when a plot is drawn.
+
+Drawn on :class:`matplotlib.figure.Figure` objects with the Agg canvas, without pyplot, like
+the paper's figures: no display is needed, and drawing leaves the process's matplotlib backend
+(a notebook's inline one, say) as it was.
+"""
 
 from __future__ import annotations
 
@@ -43,14 +48,13 @@ def plot_lyapunov(trace: LyapunovTrace, path: str | Path | None = None):
     """
     if not isinstance(trace, LyapunovTrace):
         raise ArgumentTypeError(f"trace must be a LyapunovTrace, got {type(trace).__name__}")
-    import matplotlib
-
-    if path is not None:
-        matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     certificate = trace.certificate
-    figure, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7.5, 6.0))
+    figure = Figure(figsize=(7.5, 6.0))
+    FigureCanvasAgg(figure)
+    top, bottom = figure.subplots(2, 1, sharex=True)
     positive = np.where(trace.V0 > 0, trace.V0, np.nan)
     top.semilogy(trace.t, positive, label="V0 (13)")
     top.set_ylabel("V0")
