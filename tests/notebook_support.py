@@ -130,18 +130,6 @@ def option(arguments: list[str], name: str) -> str:
     return arguments[arguments.index(name) + 1]
 
 
-def half_unit(text: str) -> float:
-    """Half a unit in the last digit written in ``text`` (``5.0e-4`` -> 0.05e-4)."""
-    mantissa, _, exponent = text.partition("e")
-    decimals = len(mantissa.partition(".")[2])
-    return 0.5 * 10.0 ** (-decimals) * 10.0 ** int(exponent or 0)
-
-
-def agrees(text: str, value: float) -> bool:
-    """``value`` rounds to the number written as ``text``."""
-    return abs(float(text) - value) <= half_unit(text) * (1 + 1e-9)  # 1e-9: float of the text
-
-
 def agrees_to_digits(text: str, value: float, digits: int) -> bool:
     """``value`` rounds to ``text``, a number printed with ``digits`` significant digits."""
     written = float(text)

@@ -15,8 +15,11 @@ prose can go stale:
 
 from __future__ import annotations
 
+import json
 import math
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +39,10 @@ from notebook_support import (
 )
 
 import flexobs
+from flexobs.cli import build_parser
 from flexobs.compare.metrics import velocity_errors
 from flexobs.paper.examples import EXAMPLE2_CASES
+from flexobs.sweep import read_sweep
 
 PENDULUM = NOTEBOOK_DIR / "01_elastic_pendulum.ipynb"
 PUMA = NOTEBOOK_DIR / "02_puma560.ipynb"
@@ -178,8 +183,6 @@ def test_pendulum_runs_are_the_shell_command(pendulum, cli_example1):
 
 def test_pendulum_summary_is_the_commands(pendulum, cli_example1):
     """The notebook's norms and rates against the command's summary.json."""
-    import json
-
     summary = json.loads((cli_example1 / "summary.json").read_text(encoding="utf-8"))
     theirs = {re.search(rf"P1 = ({NUMBER})", entry["label"])[1]: entry for entry in summary}
     mine = pendulum["key"]["runs"]
@@ -313,8 +316,6 @@ def test_pendulum_p1_claims(pendulum, cli_example1):
 @pytest.fixture(scope="module")
 def cli_certificates(pendulum, tmp_path_factory):
     """The notebook's ``flexobs certify`` command for each P1, and without --alpha1: JSONs."""
-    import json
-
     arguments = shell_command(markdown_cell(pendulum["document"], "## 6."), "certify")
     folder = tmp_path_factory.mktemp("cli_certify")
     documents = {}
@@ -415,8 +416,6 @@ def test_puma_runs_are_the_shell_command(puma, cli_example2):
 
 
 def test_puma_summary_is_the_commands(puma, cli_example2):
-    import json
-
     summary = json.loads((cli_example2 / "summary.json").read_text(encoding="utf-8"))
     theirs = {re.search(r"case (\d)", entry["label"])[1]: entry for entry in summary}
     mine = puma["key"]["runs"]
@@ -680,8 +679,6 @@ SUMMARY_FIELDS = (
 @pytest.fixture(scope="module")
 def cli_certify_grid(region, tmp_path_factory):
     """The notebook's ``flexobs certify`` over its k1 grid: the JSON."""
-    import json
-
     arguments = shell_command(markdown_cell(region["document"], "## 1."), "certify")
     folder = tmp_path_factory.mktemp("cli_certify_grid")
     run_cli(arguments, folder)
@@ -691,10 +688,6 @@ def cli_certify_grid(region, tmp_path_factory):
 @pytest.fixture(scope="module")
 def cli_sweep(region, tmp_path_factory):
     """The notebook's ``flexobs sweep``: its summary and its sweep file."""
-    import json
-
-    from flexobs.sweep import read_sweep
-
     commands = shell_commands(markdown_cell(region["document"], "## 3."), "sweep")
     (arguments,) = [command for command in commands if "--scheduler" not in command]
     folder = tmp_path_factory.mktemp("cli_sweep")
@@ -707,6 +700,8 @@ def test_region_certificates_are_the_commands(region, cli_certify_grid):
     mine = region["key"]["certificates"]
     rows = {f"{row['k1']:g}": row for row in cli_certify_grid["rows"]}
     assert sorted(mine, key=float) == sorted(rows, key=float) and len(mine) == 7
+    # "for k1 from 1 to 1e6 1/s"
+    assert min(map(float, mine)) == 1.0 and max(map(float, mine)) == 1e6
     for k1, numbers in mine.items():
         for bound in ("paper", "sharp"):
             theirs = rows[k1][bound]
@@ -771,8 +766,6 @@ def test_region_sweep_is_the_commands(region, cli_sweep):
                 assert mine_row[name] == pytest.approx(expected, rel=1e-9), name
             else:
                 assert mine_row[name] == expected, name
-    from flexobs.sweep import read_sweep
-
     my_header, my_records = read_sweep(region["folder"] / "sweep.jsonl")
     assert my_header["plan"] == header["plan"] and my_header["directions"] == header["directions"]
     assert sorted(my_records) == sorted(records)
@@ -816,8 +809,6 @@ def test_region_dask_commands_are_valid(region):
     assert len(commands) == 2
     cluster = next(command for command in commands if "--scheduler" in command)
     assert option(cluster, "--scheduler").startswith("tcp://")
-    from flexobs.cli import build_parser
-
     parser = build_parser()
     for command in commands:
         parsed = parser.parse_args(command)
@@ -826,9 +817,6 @@ def test_region_dask_commands_are_valid(region):
 
 def test_region_cluster_commands_exist():
     """``dask scheduler`` and ``dask worker ... --nworkers --nthreads`` of §3 are Dask's."""
-    import subprocess
-    import sys
-
     dask = Path(sys.executable).with_name("dask")
     scheduler = subprocess.run(
         [str(dask), "scheduler", "--help"], capture_output=True, text=True, timeout=120
