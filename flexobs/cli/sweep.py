@@ -1,11 +1,17 @@
 """``flexobs sweep``: the measured region of attraction beside the certified radii.
 
 Runs observer (10) from many initial estimation errors (radii of ‖w̃(0)‖ times seeded random
-directions) for each k1 against one plant run of the example (true-state feedback), on local
-worker processes or a Dask cluster (``--scheduler``); each finished run is appended to
-``--out`` at once, and ``--resume`` carries on an interrupted sweep. Prints, per k1, the
-largest radius at which every sampled run converged beside the certified radii of
-:func:`flexobs.theory.certify`; ``--plot`` draws them against k1, ``--summary`` saves them.
+directions) for each k1 against one plant run (true-state feedback), on local worker processes
+or a Dask cluster (``--scheduler``); each finished run is appended to ``--out`` at once, and
+``--resume`` carries on an interrupted sweep. Prints, per k1, the largest radius at which every
+sampled run converged beside the certified radii of :func:`flexobs.theory.certify`; ``--plot``
+draws them against k1, ``--summary`` saves them.
+
+``--robot pendulum`` and ``--robot puma560`` are the paper's Examples 1 and 2 (their gains,
+reference and start). Any other robot, a registry name or a URDF file with the elastic options
+of ``flexobs simulate``, runs with ``--gains`` (default: the robot's default preset, k1
+replaced by each swept value), the sigmoid reference of ``flexobs simulate`` (``--amplitude``)
+and the tracking controller, from rest at qd(0) with the springs holding the links.
 """
 
 from __future__ import annotations
@@ -13,11 +19,15 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..errors import ArgumentError
 from .options import (
+    add_robot_options,
     check_output_file,
+    finite_number,
     non_negative_integer,
     positive_integer,
     positive_number,
+    robot_from_options,
 )
 
 __all__ = ["add_sweep_parser"]
@@ -25,19 +35,45 @@ __all__ = ["add_sweep_parser"]
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     """Register the ``sweep`` subcommand."""
-    from ..sweep.plan import SWEEP_ROBOTS
+    from ..estimators.catalogue import GAIN_PRESETS
+    from ..sweep.plan import DEFAULT_AMPLITUDE, SWEEP_ROBOTS
 
     parser = subparsers.add_parser(
         "sweep",
         help="measure the observer's region of attraction against k1 (many runs, in parallel)",
         description="Run the observer from initial estimation errors of growing size (seeded "
-        "random directions) for a list of k1 values against one plant run of the paper's "
-        "example, in parallel; record every run as it finishes; print per k1 the largest "
-        "radius at which every run converged beside the certified radii (Theorem 1).",
+        "random directions) for a list of k1 values against one plant run of the robot "
+        "(controller fed the true state), in parallel; record every run as it finishes; print "
+        "per k1 the largest radius at which every run converged beside the certified radii "
+        "(Theorem 1).",
     )
-    parser.add_argument(
-        "--robot", required=True, choices=sorted(SWEEP_ROBOTS),
-        help="; ".join(f"{k}: {v}" for k, v in SWEEP_ROBOTS.items()),
+    add_robot_options(parser, positional=False)
+    examples = "; ".join(f"{k}: {v}" for k, v in SWEEP_ROBOTS.items())
+    for action in parser._actions:  # the --robot of add_robot_options, made required here
+        if action.dest == "robot":
+            action.required = True
+            action.metavar = "NAME_OR_URDF"
+            action.help = (
+                f"the paper's examples by name ({examples}: their gains, reference and start), "
+                "or any robot: a robot name (the bundled elastic_pendulum, or an "
+                "example-robot-data robot such as ur5 or panda: 'flexobs robots' lists them) or "
+                "a URDF file, with the elastic parameters below, --gains and --amplitude"
+            )
+    own = parser.add_argument_group(
+        "observer and reference of a robot other than the paper's examples"
+    )
+    presets = [name for name in GAIN_PRESETS if name != "auto"]
+    own.add_argument(
+        "--gains", metavar="PRESET|FILE.toml",
+        help=f"a preset ({', '.join(presets)}) or a gains TOML file (the format of 'flexobs "
+        "simulate --help'); k1 is replaced by each --k1 value; default: example1 for "
+        "elastic_pendulum, example2-case1 for the bundled puma560, paper for every other robot",
+    )  # fmt: skip
+    own.add_argument(
+        "--amplitude", type=finite_number, nargs="+", metavar="A",
+        help="amplitude of the sigmoid reference qd = A·tanh(t/2), one value for every joint "
+        f"or one per joint in joint order [rad or m] (default {DEFAULT_AMPLITUDE} rad on "
+        "revolute joints, 0 on prismatic ones); the robot starts at rest at qd(0) = 0",
     )  # fmt: skip
     parser.add_argument(
         "--k1", type=positive_number, nargs="+", metavar="K1",
@@ -88,7 +124,6 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _radii(args) -> tuple:
-    from ..errors import ArgumentError
     from ..sweep.plan import geometric_radii
 
     if args.radii:
@@ -103,11 +138,59 @@ def _radii(args) -> tuple:
     return geometric_radii(low, high, count)
 
 
+def _robot_parts(args: argparse.Namespace) -> dict:
+    """``robot``, ``gains``, ``reference`` of the plan from the command line."""
+    from ..estimators.catalogue import GAIN_PRESETS, default_gains_name, gains_preset
+    from ..sweep.plan import DEFAULT_AMPLITUDE, SWEEP_ROBOTS
+
+    own = [
+        option
+        for option, value in (
+            ("--stiffness", args.stiffness), ("--rotor-inertia", args.rotor_inertia),
+            ("--elastic-params", args.elastic_params), ("--gains", args.gains),
+            ("--amplitude", args.amplitude),
+        )
+        if value is not None
+    ]  # fmt: skip
+    if args.robot in SWEEP_ROBOTS:
+        if own:
+            raise ArgumentError(
+                f"{own[0]} belongs to a robot of one's own; --robot {args.robot} is the paper's "
+                f"{SWEEP_ROBOTS[args.robot]}, with its own parameters, gains and reference "
+                "(name the robot's URDF file instead to choose them)"
+            )
+        return {"robot": args.robot}
+    robot = robot_from_options(args, args.robot)
+    name = args.gains or default_gains_name(robot)
+    if name == "auto":
+        raise ArgumentError(
+            "--gains auto designs gains for sensors, which a sweep has none of; give a preset "
+            "or a gains TOML file"
+        )
+    if name in GAIN_PRESETS:
+        gains = gains_preset(name)
+    else:
+        from .simulate import read_gains_file
+
+        gains = read_gains_file(name)
+    reference = None
+    if args.amplitude is not None:
+        import numpy as np
+
+        from ..model.reference import SigmoidReference
+        from .simulate import _vector
+
+        revolute = np.array([kind == "revolute" for kind in robot.joint_types], dtype=float)
+        default = DEFAULT_AMPLITUDE * revolute
+        reference = SigmoidReference(_vector(args.amplitude, robot, "--amplitude", default))
+    return {"robot": robot, "gains": gains, "reference": reference}
+
+
 def _run_sweep(args: argparse.Namespace) -> int:
     from ..sweep import SweepPlan, format_table, plot_sweep, run_sweep, write_summary
 
     plan = SweepPlan(
-        robot=args.robot,
+        **_robot_parts(args),
         k1=tuple(args.k1 or (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0)),
         radii=_radii(args),
         directions=args.directions,
@@ -123,7 +206,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
         progress=not args.quiet and sys.stderr.isatty(),
     )  # fmt: skip
     print(
-        f"{plan.robot}: {plan.size} runs ({result.new_runs} new, {result.wall_time:.1f} s), "
+        f"{plan.label}: {plan.size} runs ({result.new_runs} new, {result.wall_time:.1f} s), "
         f"recorded in {out}"
     )
     print(format_table(result.summaries), end="")
@@ -131,7 +214,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
         write_summary(args.summary, result.summaries, plan)
     if args.plot:
         plot_sweep(
-            result.summaries, args.plot, title=f"{plan.robot}: region of attraction",
+            result.summaries, args.plot, title=f"{plan.label}: region of attraction",
             radii=plan.radii,
         )  # fmt: skip
     return 0

@@ -60,7 +60,7 @@ from ..estimators.observer import Observer
 from .plan import SweepPlan
 from .plant import PlantRun
 
-__all__ = ["SweepContext", "context_for", "run_chunk", "RUN_STATUSES"]
+__all__ = ["SweepContext", "context_for", "run_chunk", "plan_setup", "RUN_STATUSES"]
 
 #: The solve_ivp method of the observer runs (module docstring).
 METHOD = "LSODA"
@@ -90,6 +90,34 @@ def example_setup(robot_name: str):
     return robot, gains, reference, controller, np.zeros(4 * robot.nv)
 
 
+def plan_setup(plan: SweepPlan):
+    """Robot, gains, reference, controller and initial plant state of a plan.
+
+    An example's from :func:`example_setup`; a robot plan's are its own robot (a copy: the
+    caller may use it in its own thread), gains and reference, the TrackingController, and the
+    robot at rest at q1 = qd(0), its motors where the springs hold the links against gravity
+    (:meth:`ElasticRobot.rest_state`: q2 = q1 + K⁻¹ h(q1)), as ``flexobs simulate`` starts.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+
+    Returns
+    -------
+    tuple
+        (ElasticRobot, ObserverGains, Reference, Controller, x0 of shape (4 n,) [rad, rad/s]).
+    """
+    if plan.is_example:
+        return example_setup(plan.robot)
+    from ..simulation.controller import TrackingController
+
+    robot, gains, reference = plan.parts()
+    controller = TrackingController(robot, reference)
+    q0 = reference.evaluate(0.0)[0].copy()
+    x0 = robot.rest_state(q0)[0].reshape(-1)  # K (q1 - q2) + h(q1) = 0, at rest
+    return robot, gains, reference, controller, x0
+
+
 class SweepContext:
     """Everything the runs of one plan share: robot, plant run, directions, samples.
 
@@ -101,7 +129,7 @@ class SweepContext:
     ----------
     robot : ElasticRobot
     gains : ObserverGains
-        The example's gains; run gains replace k1.
+        The example's (or the plan's) gains; run gains replace k1.
     reference : Reference
     plant : PlantRun
     times : numpy.ndarray, shape (samples,)
@@ -112,12 +140,12 @@ class SweepContext:
 
     def __init__(self, plan: SweepPlan) -> None:
         self.plan = plan
-        robot, gains, reference, controller, x0 = example_setup(plan.robot)
+        robot, gains, reference, controller, x0 = plan_setup(plan)
         self.robot, self.gains, self.reference = robot, gains, reference
         self.controller = controller
         self.n = n = robot.nv
         self.x0 = x0
-        key = (plan.robot, plan.t_final)
+        key = plan.plant_key
         self.plant = PlantRun(robot, controller, reference, x0, plan.t_final, _SOLUTIONS.get(key))
         with _LOCK:
             if key not in _SOLUTIONS:
@@ -319,8 +347,8 @@ def _finite_or_none(value) -> float | None:
 
 
 _LOCK = threading.Lock()
-#: The plant run's dense output per (robot, t_final): plans that differ in their observer runs
-#: only (k1, radii, directions) share it.
+#: The plant run's dense output per :attr:`SweepPlan.plant_key` (robot, reference, t_final):
+#: plans that differ in their observer runs only (k1, radii, directions, gains) share it.
 _SOLUTIONS: dict = {}
 #: Contexts of the current plan not in use; a worker process keeps them between tasks.
 _IDLE: dict[SweepPlan, list[SweepContext]] = {}
@@ -351,18 +379,35 @@ def context_for(plan: SweepPlan) -> SweepContext:
     return context
 
 
-def warm(plan_description: dict) -> None:
-    """Build (and keep) a context of the plan in this process, e.g. on every Dask worker."""
-    context_for(SweepPlan.from_description(plan_description))
+def _as_plan(plan) -> SweepPlan:
+    return plan if isinstance(plan, SweepPlan) else SweepPlan.from_description(plan)
 
 
-def run_chunk(plan_description: dict, indices: list[int]) -> list[dict]:
-    """Run the listed runs of a plan (given as its description); their records, in order.
+def warm(plan) -> None:
+    """Build (and keep) a context of the plan in this process, e.g. on every Dask worker.
+
+    Parameters
+    ----------
+    plan : SweepPlan or dict
+        The plan or its description (:meth:`SweepPlan.describe`).
+    """
+    context_for(_as_plan(plan))
+
+
+def run_chunk(plan, indices: list[int]) -> list[dict]:
+    """Run the listed runs of a plan; their records, in order.
 
     The task a worker (local process or Dask) executes; thread-safe (each concurrent task
     takes its own context).
+
+    Parameters
+    ----------
+    plan : SweepPlan or dict
+        The plan (it pickles as its description) or its description.
+    indices : list of int
+        Run indices of the plan.
     """
-    context = _checkout(SweepPlan.from_description(plan_description))
+    context = _checkout(_as_plan(plan))
     try:
         return [context.run(int(index)) for index in indices]
     finally:

@@ -1,9 +1,11 @@
 """Where the chunks of a sweep run: this process, local worker processes, or a Dask cluster.
 
-Each executor takes the plan's description and a list of chunks (lists of run indices) and
-yields the records of each chunk as it finishes, in completion order. Every worker rebuilds the
-plan's context (:func:`~flexobs.sweep.engine.context_for`, the plant run included) once and
-keeps it, so a task carries only the plan's description and its run indices. Records are the
+Each executor takes the plan and a list of chunks (lists of run indices) and yields the records
+of each chunk as it finishes, in completion order. A plan pickles as its description (the
+robot's source, not its pinocchio model, :meth:`SweepPlan.__reduce__`), and every worker
+rebuilds the plan's robot and context (:func:`~flexobs.sweep.engine.context_for`, the plant run
+included) once and keeps it, so a task carries only the plan's description and its run
+indices. Records are the
 same whichever executor ran them: the computation is deterministic.
 
 Dask is imported only on the Dask path.
@@ -28,9 +30,8 @@ CONNECT_TIMEOUT = 5.0
 
 def run_in_process(plan: SweepPlan, chunks: list[list[int]]) -> Iterator[list[dict]]:
     """Run the chunks one after the other in this process."""
-    description = plan.describe()
     for chunk in chunks:
-        yield run_chunk(description, chunk)
+        yield run_chunk(plan, chunk)
 
 
 def run_local(plan: SweepPlan, chunks: list[list[int]], workers: int) -> Iterator[list[dict]]:
@@ -42,15 +43,14 @@ def run_local(plan: SweepPlan, chunks: list[list[int]], workers: int) -> Iterato
     if workers <= 1 or len(chunks) <= 1:
         yield from run_in_process(plan, chunks)
         return
-    description = plan.describe()
     methods = multiprocessing.get_all_start_methods()
     if "fork" in methods:
-        warm(description)  # inherited by the forked workers
+        warm(plan)  # inherited by the forked workers
         start = multiprocessing.get_context("fork")
     else:  # pragma: no cover - not Linux
         start = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=start) as pool:
-        pending = {pool.submit(run_chunk, description, chunk) for chunk in chunks}
+        pending = {pool.submit(run_chunk, plan, chunk) for chunk in chunks}
         try:
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -95,9 +95,8 @@ def run_dask(plan: SweepPlan, chunks: list[list[int]], client) -> Iterator[list[
     """
     from dask.distributed import as_completed
 
-    description = plan.describe()
-    client.run(warm, description)
-    futures = [client.submit(run_chunk, description, chunk, pure=False) for chunk in chunks]
+    client.run(warm, plan)
+    futures = [client.submit(run_chunk, plan, chunk, pure=False) for chunk in chunks]
     try:
         for future in as_completed(futures):
             yield future.result()

@@ -48,11 +48,30 @@ class SweepResult:
     certificates: dict = field(default_factory=dict)
 
 
-def sweep_header(plan: SweepPlan, robot, gains) -> dict:
-    """The first line of the sweep file."""
+def sweep_header(plan: SweepPlan, robot, gains, reference=None) -> dict:
+    """The first line of the sweep file.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+    robot : ElasticRobot
+        The plan's robot.
+    gains : ObserverGains
+        The plan's gains (k1 replaced by each swept value).
+    reference : Reference, optional
+        The plan's reference, recorded (``"reference"``) for a robot plan; an example's header
+        is that of the examples' files, without it.
+
+    Returns
+    -------
+    dict
+        ``format``, ``format_version``, ``flexobs_version``, ``plan`` (its description: for a
+        robot plan the robot's description, gains and reference), ``robot`` (name),
+        ``robot_fingerprint``, ``gains``, ``directions`` and, for a robot plan, ``reference``.
+    """
     from .. import __version__
 
-    return {
+    header = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "flexobs_version": __version__,
@@ -62,6 +81,9 @@ def sweep_header(plan: SweepPlan, robot, gains) -> dict:
         "gains": gains.describe(),
         "directions": plan.direction_vectors(4 * robot.nv).tolist(),
     }
+    if not plan.is_example and reference is not None:
+        header["reference"] = reference.describe()
+    return header
 
 
 def _check_resume(path: Path, plan: SweepPlan, header: dict) -> dict:
@@ -122,10 +144,10 @@ def run_sweep(
     workers = default_workers() if workers is None else int(workers)
     if workers < 1:
         raise ArgumentError(f"workers must be >= 1, got {workers}")
-    from .engine import example_setup
+    from .engine import plan_setup
 
-    robot, gains, reference, _, _ = example_setup(plan.robot)
-    header = sweep_header(plan, robot, gains)
+    robot, gains, reference, _, _ = plan_setup(plan)
+    header = sweep_header(plan, robot, gains, reference)
     path = Path(out)
     records: dict[int, dict] = {}
     if resume and path.exists():
