@@ -800,6 +800,9 @@ def test_region_sweep_claims(region, cli_sweep, cli_certify_grid):
         if cell.cell_type == "code" and "LocalCluster(" in cell.source
     )  # fmt: skip
     assert "n_workers=2" in cell.source and "scheduler=cluster.scheduler_address" in cell.source
+    # "its scratch space kept in the working folder"
+    assert "its scratch space kept in the working folder" in text
+    assert (region["folder"] / "dask-scratch-space").is_dir()
 
 
 def test_region_dask_commands_are_valid(region):
