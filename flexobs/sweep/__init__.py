@@ -1,6 +1,7 @@
 """Measured region of attraction: many observer runs against one plant run, in parallel.
 
-:class:`SweepPlan` says what runs (robot, k1 values, radii and directions of w̃(0)),
+:class:`SweepPlan` says what runs (one of the paper's two examples, or any ElasticRobot with
+its gains and reference; k1 values, radii and directions of w̃(0)),
 :func:`run_sweep` runs it (local processes or a Dask cluster) into a JSON-lines file,
 :func:`summarise` gives the measured radius per k1 beside the certified ones, and
 :func:`plot_sweep` draws them against k1.

@@ -1,7 +1,9 @@
 """The sweep file: JSON lines, a header describing the sweep, then one line per finished run.
 
 Line 1 is ``{"format": "flexobs-sweep", "format_version": 1, "flexobs_version": ...,
-"plan": SweepPlan.describe(), "robot_fingerprint": ..., "gains": ..., "directions": [...]}``;
+"plan": SweepPlan.describe(), "robot": name, "robot_fingerprint": ..., "gains": ...,
+"directions": [...]}``, and for a plan of one's own robot also ``"reference": ...`` (its plan
+holds the robot's description, the gains and the reference, :func:`~.run.sweep_header`);
 every further line is one run's record (:meth:`SweepContext.run`), written and flushed as
 soon as the run is back, so that an interrupted sweep loses nothing. A cut last line (the
 process killed while writing) is ignored on reading.
