@@ -8,7 +8,9 @@ observer gains and a reference of one's own. A plan travels as its JSON descript
 (:meth:`SweepPlan.describe`): a worker rebuilds the robot from it
 (:func:`flexobs.model.registry.robot_from_description`, checked against the recorded
 fingerprint) once per process; only a robot made from a ``pinocchio.Model`` in memory, which
-no description can rebuild, is pickled with the plan. Run ``index`` is, with R radii and M
+no description can rebuild, is pickled with the plan. A robot loaded from a URDF file is
+rebuilt from that file's absolute path, which must hold the same file on a cluster's workers
+(a changed file is refused by its fingerprint). Run ``index`` is, with R radii and M
 directions,
 
     index = (i_k1 R + i_radius) M + i_direction
