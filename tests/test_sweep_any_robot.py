@@ -364,3 +364,29 @@ def test_cli_robot_errors_are_one_line(tmp_path, capsys, arguments, message, mon
     error = capsys.readouterr().err
     assert message in error and error.count("\n") == 1, error
     assert not (tmp_path / "s.jsonl").exists()
+
+
+def test_cli_sweeps_a_urdf_file_and_refuses_it_once_its_elastic_file_changed(tmp_path, capsys):
+    import shutil
+
+    from flexobs.model.registry import bundled_urdf
+
+    urdf = tmp_path / "mine.urdf"
+    shutil.copy(bundled_urdf("elastic_pendulum"), urdf)
+    elastic = tmp_path / "mine.elastic.toml"
+    elastic.write_text("[joints.joint1]\nstiffness = 100.0\nrotor_inertia = 0.02\n")
+    base = ["sweep", "--robot", str(urdf), "--k1", "100", "--radii", "1", "--directions", "4",
+            "--t-final", "0.3", "--quiet"]  # fmt: skip
+    out = tmp_path / "mine.jsonl"
+    assert main([*base, "--workers", "2", "--out", str(out)]) == 0
+    assert "elastic_pendulum: 4 runs (4 new" in capsys.readouterr().out  # the URDF's name
+    header, records = read_sweep(out)
+    assert header["plan"]["robot"]["source"] == {"kind": "urdf", "path": str(urdf.resolve())}
+    assert header["gains"] == gains_preset("paper").describe()  # not the bundled model's
+    assert main([*base, "--workers", "1", "--out", str(tmp_path / "one.jsonl")]) == 0
+    assert _strip(read_sweep(tmp_path / "one.jsonl")[1]) == _strip(records)
+    elastic.write_text("[joints.joint1]\nstiffness = 120.0\nrotor_inertia = 0.02\n")
+    capsys.readouterr()
+    assert main([*base, "--workers", "1", "--out", str(out), "--resume"]) == 2
+    error = capsys.readouterr().err
+    assert "robot: joint 'joint1' stiffness: 120 N·m/rad for this robot, 100 N·m/rad" in error
