@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 
 import numpy as np
 import pytest
@@ -250,18 +251,24 @@ def test_plot_marks_zero_and_infinite_certificates(tmp_path):
         10.0: {"paper": (0.0, False, ""), "sharp": (0.5, True, "")},
         100.0: {"paper": (float("inf"), True, ""), "sharp": (float("inf"), True, "")},
     }
+    import matplotlib
+
     from flexobs.sweep import plot_sweep
 
+    backend = matplotlib.get_backend()
     path = tmp_path / "sweep.png"
-    plot_sweep(summarise(plan, records, certificates), path)
+    figure = plot_sweep(summarise(plan, records, certificates), path)
     assert path.stat().st_size > 10_000
+    plot_sweep(summarise(plan, records, certificates))  # no file: the figure is only returned
+    assert len(figure.axes[0].lines) > 0
+    # Drawn without pyplot: the process's backend (a notebook's inline one) is left alone.
+    assert matplotlib.get_backend() == backend
+    pyplot = sys.modules.get("matplotlib.pyplot")
+    assert pyplot is None or not pyplot.get_fignums()
 
 
 def test_no_run_inside_a_certified_radius_fails():
     """Theorem 1 in numbers: every run started inside a certified radius converges."""
-    theory = pytest.importorskip("flexobs.theory")
-    if not hasattr(theory, "certify"):
-        pytest.skip("flexobs.theory.certify is not there yet")
     from flexobs.sweep.summary import certified_radii
 
     for robot, k1 in (("pendulum", [30.0, 300.0]), ("puma560", [100.0, 1000.0])):

@@ -1,4 +1,8 @@
-"""The sweep's figure: measured and certified radii against k1 (Remark 1 made quantitative)."""
+"""The sweep's figure: measured and certified radii against k1 (Remark 1 made quantitative).
+
+Drawn on a :class:`matplotlib.figure.Figure` with the Agg canvas, without pyplot: drawing
+leaves the process's matplotlib backend (a notebook's inline one, say) as it was.
+"""
 
 from __future__ import annotations
 
@@ -19,9 +23,11 @@ def plot_sweep(summaries, path: str | Path | None = None, *, title: str | None =
     Parameters
     ----------
     summaries : list of K1Summary
+        One per k1, from :func:`~flexobs.sweep.summarise`.
     path : str or pathlib.Path, optional
         Where to save the figure (PNG, PDF, SVG by suffix).
     title : str, optional
+        Figure title.
     radii : sequence of float, optional
         The radii the sweep tried: the vertical axis covers them.
 
@@ -29,11 +35,8 @@ def plot_sweep(summaries, path: str | Path | None = None, *, title: str | None =
     -------
     matplotlib.figure.Figure
     """
-    import matplotlib
-
-    if path is not None:
-        matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     k1 = [s.k1 for s in summaries]
     finite = [
@@ -45,7 +48,9 @@ def plot_sweep(summaries, path: str | Path | None = None, *, title: str | None =
     finite += [r for r in (radii or ()) if 0 < r < math.inf]
     low = min(finite) / 10 if finite else 1e-3
     high = max(finite) * 10 if finite else 1e3
-    figure, axes = plt.subplots(figsize=(6.4, 4.4))
+    figure = Figure(figsize=(6.4, 4.4))
+    FigureCanvasAgg(figure)
+    axes = figure.subplots()
     measured = [(s.k1, s.measured_radius) for s in summaries if s.measured_radius is not None]
     if measured:
         axes.plot(
@@ -98,5 +103,4 @@ def plot_sweep(summaries, path: str | Path | None = None, *, title: str | None =
     figure.tight_layout()
     if path is not None:
         figure.savefig(path, dpi=120)
-        plt.close(figure)
     return figure
