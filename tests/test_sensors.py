@@ -219,7 +219,7 @@ def test_toml_round_trip(tmp_path):
 
 
 def test_the_documented_example_reads():
-    block = re.search(r"::\n\n((?:    .*\n)+)", sensors_module.__doc__).group(1)
+    block = re.search(r":\n\n((?:    .*\n)+)", sensors_module.__doc__).group(1)  # the TOML
     document = "\n".join(line[4:] for line in block.splitlines())
     sensors = Sensors.from_dict(sensors_module.tomllib.loads(document))  # tomli on 3.10
     assert sensors.sample_rate == 1000.0 and sensors.delay == 0 and sensors.seed == 0
