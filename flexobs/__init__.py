@@ -26,6 +26,7 @@ The public API is at the top level (``flexobs.Observer``, ``flexobs.simulate``, 
 import sys
 
 from . import estimators, io, model, paper, sensors, simulation, sweep, theory
+from ._version import __version__ as __version__
 from .compare import Comparison, run_comparison
 from .errors import (
     ArgumentError,
@@ -124,8 +125,6 @@ def __getattr__(name: str):
 
 
 from . import cli  # noqa: E402 - the command line, last: it uses everything above
-
-__version__ = "0.2.0.dev0"
 
 __all__ = [
     "ArgumentError",
