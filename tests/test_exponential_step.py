@@ -359,3 +359,38 @@ def test_estimators_run_the_step_their_gains_were_designed_for(pendulum):
     with pytest.raises(ArgumentError, match="gains 'auto' are designed for a method"):
         make_estimator("observer", robot, gains="auto", sensors=sensors, method="rk4")
     assert "exponential step" in design.report()
+
+
+def test_on_the_puma_the_step_linearises_at_the_old_sample():
+    # Exponential Rosenbrock-Euler: ξ1 = ξ0 + s(h), where s solves the linear equation
+    # s' = J0 s + g0 + (τ / h) Δg, s(0) = 0, with J0 the ξ-Jacobian of (10) at the OLD sample
+    # (t0, ξ0, y(t0), u0), g0 the right-hand side there and Δg its change to the new readings.
+    # That linear equation is solved here by solve_ivp instead of φ-functions. The readings move
+    # fast (0.05 rad over a 10 ms period, all joints, from a configuration away from zero), so
+    # a Jacobian taken at the new sample differs from J0 by far more than the tolerance below:
+    # 1e-9 of the step, solve_ivp at rtol 1e-12 against two rounding-level matrix exponentials.
+    from scipy.integrate import solve_ivp
+
+    robot = flexobs.models.puma560()
+    streaming = StreamingObserver(robot, flexobs.ObserverGains.example2(1), method="exponential")
+    observer = streaming.observer
+    rng = np.random.default_rng(11)
+    n = robot.nv
+    h = 0.01
+    y1_0, y2_0 = rng.uniform(-0.6, 0.6, size=n), rng.uniform(-0.6, 0.6, size=n)
+    y1_1, y2_1 = y1_0 + 0.05, y2_0 + 0.05
+    u = rng.normal(scale=2.0, size=n)
+    x_hat0 = np.vstack([y1_0, rng.normal(size=n), y2_0, rng.normal(size=n)])
+    streaming.reset(0.0, y1_0, y2_0, x_hat0, u)
+    estimate = streaming.update(h, y1_1, y2_1, u)
+    xi0 = observer.initial_state(0.0, x_hat0, y1_0, y2_0)
+    g0 = observer.derivative(0.0, xi0, y1_0, y2_0, u)
+    delta_g = observer.derivative(h, xi0, y1_1, y2_1, u) - g0
+    J0 = observer.derivative_jacobian(0.0, xi0, y1_0, y2_0, u)[:, : 4 * n]
+    solution = solve_ivp(lambda tau, s: J0 @ s + g0 + (tau / h) * delta_g, (0.0, h),
+                         np.zeros(4 * n), method="Radau", rtol=1e-12, atol=1e-14)  # fmt: skip
+    xi1 = xi0 + solution.y[:, -1]
+    expected = observer.estimate(h, xi1, y1_1, y2_1).reshape(4, n)
+    got = np.vstack([estimate.q1, estimate.dq1, estimate.q2, estimate.dq2])
+    scale = np.abs(solution.y[:, -1]).max()
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9 * scale)
