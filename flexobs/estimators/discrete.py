@@ -378,7 +378,9 @@ def _amplification(method: str, z: np.ndarray) -> np.ndarray:
 def _stable_period(method: str, eigenvalues: np.ndarray) -> float:
     """Largest h with amplification <= 1 for every h λ on [0, h], λ in ``eigenvalues``."""
     scale = float(np.max(np.abs(eigenvalues)))
-    if scale == 0.0 or method == "exponential":  # |e^(h λ)| < 1 for every h when Re λ < 0
+    if method == "exponential":  # |e^(h λ)| < 1 for every h exactly when Re λ < 0
+        return math.inf if np.all(eigenvalues.real < 0.0) else 0.0
+    if scale == 0.0:
         return math.inf
     grid = np.geomspace(1e-6, 10.0, 800) / scale  # h |λ|max from 1e-6 to 10
     rho = _amplification(method, np.multiply.outer(grid, eigenvalues)).max(axis=1)
