@@ -290,3 +290,83 @@ def test_no_run_inside_a_certified_radius_fails():
                 # on errors of size radius, so V0 to about 1e-7 of V0(0).
                 assert np.all(np.diff(v0) <= 1e-7 * v0[0]), (robot, k, radius)
         assert inside > 0  # the certificates cover some of the grid on both robots
+
+
+# ------------------------------------------------------------------ limits of a run's work
+def test_a_start_beyond_the_absolute_limit_still_stops_as_diverged():
+    """divergence_limit is relative to the start: δ2(0) ≈ -x̃2 - k1 x̃1 is ~k1 × radius, far
+    above 10 here, and the run that escapes (PUMA, k1 = 10, radius 100) is stopped at once."""
+    plan = SweepPlan("puma560", k1=[10.0], radii=[100.0], directions=1, divergence_limit=10.0)
+    context = context_for(plan)
+    offset0 = context.initial_offset(context.observer(10.0), 100.0 * context.directions[0])
+    assert np.max(np.abs(offset0)) > 10.0  # the start is beyond the absolute value
+    record = context.run(0)
+    assert record["status"] == "diverged" and record["t_stop"] < 2.0
+    limit = 10.0 * np.max(np.abs(offset0))
+    assert f"left {limit:g} = divergence_limit 10 x max(1, max|xi(0) - x(0)|)" in record["message"]
+    with pytest.raises(ArgumentError, match="divergence_limit must be > 1"):
+        SweepPlan("pendulum", k1=[1.0], radii=[1.0], divergence_limit=1.0)
+
+
+def test_max_evaluations_ends_a_run_as_failed():
+    plan = SweepPlan("pendulum", k1=[100.0], radii=[1.0], directions=1, max_evaluations=20)
+    record = context_for(plan).run(0)
+    assert (record["status"], record["converged"], record["evaluations"]) == ("failed", False, 20)
+    assert "max_evaluations = 20 right-hand-side evaluations" in record["message"]
+    assert SweepPlan("pendulum", k1=[100.0], radii=[1.0], directions=1).max_evaluations == 200_000
+    with pytest.raises(ArgumentError, match="max_evaluations must be an integer >= 1"):
+        SweepPlan("pendulum", k1=[1.0], radii=[1.0], max_evaluations=0)
+
+
+def _edit_header(path, **changes):
+    lines = path.read_text().splitlines(keepends=True)
+    header = json.loads(lines[0])
+    header.update(changes)
+    path.write_text(json.dumps(header) + "\n" + "".join(lines[1:]))
+    return header
+
+
+@pytest.mark.parametrize(
+    ("change", "error", "message"),
+    [
+        ({"format_version": 1}, ResultFileError,
+         r"format version 1, this flexobs reads and writes format version 2"),
+        ({"flexobs_version": "0.0.1"}, ArgumentError,
+         r"flexobs version differs: file written by '0\.0\.1', this is '"),
+        ({"directions": [[1.0, 0.0, 0.0, 0.0]]}, ArgumentError,
+         r"direction vectors of seed 0 differ .*vector 0: the file has \[1, 0, 0, 0\], this "
+         r"numpy draws \[-?0\.\d+"),
+    ],
+)  # fmt: skip
+def test_resume_refuses_another_format_version_flexobs_or_directions(
+    tmp_path, change, error, message
+):
+    plan = SweepPlan("pendulum", k1=[100.0], radii=[1.0], directions=1, t_final=0.5)
+    path = tmp_path / "s.jsonl"
+    run_sweep(plan, path, workers=1, certificates=False)
+    _edit_header(path, **change)
+    with pytest.raises(error, match=message):
+        run_sweep(plan, path, resume=True, workers=1, certificates=False)
+
+
+# ------------------------------------------------------------- convergence within t_final
+def test_slowest_rate_and_the_short_t_final_warning(tmp_path):
+    from flexobs.sweep.engine import SweepWarning, check_convergence_time, slowest_rates
+
+    plan = SweepPlan("pendulum", k1=[100.0], radii=[1.0], directions=1, t_final=1.0)
+    context = context_for(plan)
+    # Example 1's x̃1-x̃2 modes at k1 = 100: λ² + 101 λ + 102.5 = 0 (the test above), slowest
+    # root (101 - sqrt(101² - 410)) / 2; 1e-6 for the eigenvalue solver's rounding.
+    expected = (101.0 - np.sqrt(101.0**2 - 4 * 102.5)) / 2.0
+    assert slowest_rates(context)[100.0] == pytest.approx(expected, rel=1e-6)
+    # exp(-2 λ 1 s) = 0.129 > 0.1 / 3: warned; exp(-2 λ 2 s) = 0.017 < 0.1 / 3: not.
+    with pytest.warns(SweepWarning, match=r"t_final = 1 s is short .*k1 = 100 \(slowest rate"):
+        check_convergence_time(context)
+    with pytest.warns(SweepWarning, match="t_final = 1 s is short"):
+        run_sweep(plan, tmp_path / "s.jsonl", workers=1, certificates=False)
+    longer = SweepPlan("pendulum", k1=[100.0], radii=[1.0], directions=1, t_final=2.0)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SweepWarning)
+        assert check_convergence_time(context_for(longer))[100.0] == pytest.approx(expected)

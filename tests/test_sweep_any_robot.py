@@ -190,7 +190,7 @@ def test_example_records_and_header_are_those_of_before():
     assert plan.describe() == {
         "robot": "pendulum", "k1": [30.0, 100.0], "radii": [0.1, 1.0, 10.0], "directions": 2,
         "seed": 0, "t_final": 1.0, "samples": 51, "converge_fraction": 0.1, "v0_floor": 1e-16,
-        "divergence_limit": 1e6, "rtol": 1e-8, "atol": 1e-10,
+        "divergence_limit": 1e6, "rtol": 1e-8, "atol": 1e-10, "max_evaluations": 200_000,
     }  # fmt: skip
     from flexobs.sweep.run import sweep_header
 

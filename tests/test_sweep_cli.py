@@ -17,8 +17,13 @@ def test_sweep_cli_writes_records_table_plot_and_summary(tmp_path, capsys):
     code = main(["sweep", *SMALL, "--out", str(out), "--plot", str(tmp_path / "s.png"),
                  "--summary", str(tmp_path / "s.csv")])  # fmt: skip
     assert code == 0
-    printed = capsys.readouterr().out
+    captured = capsys.readouterr()
+    printed = captured.out
     assert "pendulum: 8 runs (8 new" in printed and "| k1 [1/s] |" in printed
+    # --t-final 1 is too short for the slowest error mode (~1 1/s): one warning line
+    warned = [line for line in captured.err.splitlines() if "warning" in line]
+    assert len(warned) == 1
+    assert warned[0].startswith("flexobs sweep: warning: t_final = 1 s is short")
     lines = out.read_text().splitlines()
     assert json.loads(lines[0])["format"] == "flexobs-sweep" and len(lines) == 9
     assert (tmp_path / "s.png").stat().st_size > 0

@@ -7,6 +7,14 @@ or a Dask cluster (``--scheduler``); each finished run is appended to ``--out`` 
 sampled run converged beside the certified radii of :func:`flexobs.theory.certify`; ``--plot``
 draws them against k1, ``--summary`` saves them.
 
+A run "converged" when V0 of (13) falls below converge_fraction (0.1) × V0(0) within
+``--t-final`` and stays there. Near the solution V0 falls like e^{-2 λ t}, λ the slowest decay
+rate of the observer's linear error dynamics, so a short ``--t-final`` cannot show it (on the
+pendulum λ ≈ 1 1/s: with 1 s, some runs are "unconverged" at every radius); the command warns
+when e^{-2 λ t_final} > converge_fraction / 3 for some k1. A run stops as diverged when
+max|ξ - x| exceeds 1e6 × max(1, max|ξ(0) - x(0)|), and as failed after 200 000 right-hand-side
+evaluations.
+
 ``--robot pendulum`` and ``--robot puma560`` are the paper's Examples 1 and 2 (their gains,
 reference and start). Any other robot, a registry name or a URDF file with the elastic options
 of ``flexobs simulate``, runs with ``--gains`` (default: the robot's default preset, k1
@@ -45,7 +53,14 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
         "random directions) for a list of k1 values against one plant run of the robot "
         "(controller fed the true state), in parallel; record every run as it finishes; print "
         "per k1 the largest radius at which every run converged beside the certified radii "
-        "(Theorem 1).",
+        "(Theorem 1). A run converged when V0 of (13) falls below 0.1 V0(0) within --t-final "
+        "and stays there; near the solution V0 falls like exp(-2 rate t), rate the slowest "
+        "decay rate of the observer's linear error dynamics, so a short --t-final cannot show "
+        "it (pendulum: rate ~1 1/s, with 1 s some runs are 'unconverged' at every radius): a "
+        "warning names the k1 values for which exp(-2 rate t_final) > 0.1 / 3. A run is "
+        "diverged once max|xi - x| exceeds 1e6 max(1, max|xi(0) - x(0)|), failed after "
+        "200000 right-hand-side evaluations. The certified radii use alpha1 = the plant run's "
+        "peak link speed and robot bounds over the joint range the run covers.",
     )
     add_robot_options(parser, positional=False)
     examples = "; ".join(f"{k}: {v}" for k, v in SWEEP_ROBOTS.items())
@@ -94,7 +109,8 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     )  # fmt: skip
     parser.add_argument(
         "--t-final", type=positive_number, default=2.0, metavar="T",
-        help="span of each run [s] (default: 2)",
+        help="span of each run [s] (default: 2); 'converged' needs V0 < 0.1 V0(0) by then, "
+        "which the slowest error mode may not allow in a short span (a warning says so)",
     )  # fmt: skip
     parser.add_argument(
         "--seed", type=non_negative_integer, default=0, metavar="S",

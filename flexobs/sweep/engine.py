@@ -38,9 +38,21 @@ Theorem 1, non-increasing while the trajectory stays in the region it certifies)
 
 * ``converged``: the run reached t_final, every sample is finite, and from some time
   ``t_converge`` on, V0(t) <= max(converge_fraction · V0(0), v0_floor);
-* ``diverged``: a component of δ left ``divergence_limit``, or a value became non-finite;
-* ``failed``: the integrator gave up (counted as not converged);
+* ``diverged``: max|δ| exceeded ``divergence_limit`` × max(1, max|δ(0)|), or a value became
+  non-finite. The limit is relative to the start once max|δ(0)| > 1, so that it means the same
+  for any radius: δ2(0) ≈ -x̃2(0) - k1 x̃1(0) is about k1 times the radius, and an absolute
+  limit below it would never be crossed from below;
+* ``failed``: the integrator gave up, or the run needed more than ``max_evaluations``
+  right-hand-side evaluations (counted as not converged);
 * ``unconverged``: finite to the end, but V0 has not fallen enough.
+
+"converged" asks V0 to fall below ``converge_fraction`` × V0(0) within t_final. Near the
+solution V0 falls like e^{-2 λ t}, λ the slowest decay rate of the observer's linear error
+dynamics, so a short t_final cannot show it: on the pendulum λ ≈ 1 1/s, V0 falls like
+e^{-2 t}, and with t_final = 1 s (e^{-2} ≈ 0.14 > 0.1) some runs are "unconverged" at every
+radius. :func:`check_convergence_time` warns (:class:`SweepWarning`) when
+e^{-2 λ t_final} > converge_fraction / 3 for some k1, λ from the eigenvalues of the error
+system's Jacobian at the start.
 
 The rate is -½ the least-squares slope of ln V0 over the second half of the run, the
 asymptotic exponential rate of √V0 and so of ‖w̃‖ [1/s].
@@ -60,12 +72,28 @@ from ..estimators.observer import Observer
 from .plan import SweepPlan
 from .plant import PlantRun
 
-__all__ = ["SweepContext", "context_for", "run_chunk", "plan_setup", "RUN_STATUSES"]
+__all__ = [
+    "SweepContext",
+    "SweepWarning",
+    "context_for",
+    "run_chunk",
+    "plan_setup",
+    "check_convergence_time",
+    "RUN_STATUSES",
+]
 
 #: The solve_ivp method of the observer runs (module docstring).
 METHOD = "LSODA"
 #: The outcomes of a run.
 RUN_STATUSES = ("converged", "unconverged", "diverged", "failed")
+
+
+class SweepWarning(RuntimeWarning):
+    """A sweep whose settings cannot show what it measures (t_final too short to converge)."""
+
+
+class _EvaluationLimitError(Exception):
+    """Raised inside the right-hand side when a run exceeds ``plan.max_evaluations``."""
 
 
 def example_setup(robot_name: str):
@@ -244,7 +272,14 @@ class SweepContext:
         to_error = self._error_coordinates
         time_terms = self.plant.time_terms
 
+        budget = plan.max_evaluations
+        evaluations = [0]
+        limit = plan.divergence_limit * max(1.0, float(np.max(np.abs(offset0))))
+
         def rhs(t, offset):
+            evaluations[0] += 1
+            if evaluations[0] > budget:
+                raise _EvaluationLimitError
             terms = time_terms(t)  # (w, qd, qd', qd'')
             state_into(t, state, u, state_dot, terms)
             x = to_error(t, state, xi, terms)
@@ -264,7 +299,7 @@ class SweepContext:
             ]
 
         def diverged(t, offset):
-            return plan.divergence_limit - np.max(np.abs(offset))
+            return limit - np.max(np.abs(offset))  # > 0 at the start: limit > max|δ(0)|
 
         diverged.terminal = True
         diverged.direction = -1
@@ -275,8 +310,20 @@ class SweepContext:
             )  # fmt: skip
             status_code, message, nfev = solution.status, str(solution.message), solution.nfev
             offsets = solution.y.T
+            if status_code == 1:
+                message = (
+                    f"a component of xi - x left {limit:g} = divergence_limit "
+                    f"{plan.divergence_limit:g} x max(1, max|xi(0) - x(0)|)"
+                )
+        except _EvaluationLimitError:
+            status_code, nfev = -1, budget
+            message = (
+                f"stopped after max_evaluations = {budget} right-hand-side evaluations "
+                "before t_final"
+            )
+            offsets = np.empty((0, 4 * n))
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-            status_code, message, nfev = -1, f"integrator error: {exc}", 0
+            status_code, message, nfev = -1, f"integrator error: {exc}", evaluations[0]
             offsets = np.empty((0, 4 * n))
         count = len(offsets)
         errors = self.errors(observer, offsets, count) if count else np.empty((0, 4 * n))
@@ -316,8 +363,8 @@ def classify(plan: SweepPlan, times, errors, v0, status_code: int, message: str)
         out["status"] = "diverged"
         if status_code != 1:
             out["message"] = "the error became non-finite"
-        else:
-            out["message"] = f"a component of xi - x left {plan.divergence_limit:g}"
+        elif not message:
+            out["message"] = "a component of xi - x left the divergence limit"
         return out
     if status_code != 0 or count < len(times):
         out["status"] = "failed"
@@ -377,6 +424,71 @@ def context_for(plan: SweepPlan) -> SweepContext:
     context = _checkout(plan)
     _checkin(context)
     return context
+
+
+def slowest_rates(context: SweepContext) -> dict[float, float]:
+    """Slowest decay rate λ of the observer's linear error dynamics at the start, per k1.
+
+    λ = -max Re(eig J), J = ∂δ'/∂δ = ∂ξ'/∂ξ of (10) at t = 0 with no estimation error
+    (ξ = x(0)), the plant's state and input there (:meth:`Observer.derivative_jacobian`).
+
+    Parameters
+    ----------
+    context : SweepContext
+
+    Returns
+    -------
+    dict of float to float
+        k1 [1/s] -> λ [1/s] (<= 0 when the linearisation does not decay).
+    """
+    n = context.n
+    state, u, state_dot = np.empty(4 * n), np.empty(n), np.empty(4 * n)
+    context.plant.state_into(0.0, state, u, state_dot)
+    xi = context._error_coordinates(0.0, state, np.empty(4 * n))
+    out = {}
+    for k1 in context.plan.k1:
+        J = context.observer(k1).derivative_jacobian(0.0, xi, state[:n], state[2 * n : 3 * n], u)
+        out[float(k1)] = float(-np.max(np.linalg.eigvals(J[:, : 4 * n]).real))
+    return out
+
+
+def check_convergence_time(context: SweepContext) -> dict[float, float]:
+    """Warn (:class:`SweepWarning`) when t_final is too short for "converged" (module docstring).
+
+    Near the solution V0 falls like e^{-2 λ t}; the warning names the k1 values with
+    e^{-2 λ t_final} > converge_fraction / 3, λ from :func:`slowest_rates`.
+
+    Parameters
+    ----------
+    context : SweepContext
+
+    Returns
+    -------
+    dict of float to float
+        :func:`slowest_rates` of the context.
+    """
+    plan = context.plan
+    rates = slowest_rates(context)
+    slow = {
+        k1: rate
+        for k1, rate in rates.items()
+        if math.exp(-2.0 * rate * plan.t_final) > plan.converge_fraction / 3.0
+    }
+    if slow:
+        import warnings
+
+        listed = ", ".join(
+            f"k1 = {k1:g} (slowest rate {rate:.3g} 1/s)" for k1, rate in slow.items()
+        )
+        warnings.warn(
+            f"t_final = {plan.t_final:g} s is short for the convergence test: near the solution "
+            f"V0 falls like exp(-2 rate t), above {plan.converge_fraction:g}/3 of V0(0) at "
+            f"t_final for {listed}; runs may end 'unconverged' at every radius (a longer "
+            "t_final shows them)",
+            SweepWarning,
+            stacklevel=2,
+        )
+    return rates
 
 
 def _as_plan(plan) -> SweepPlan:

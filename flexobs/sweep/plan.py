@@ -124,7 +124,14 @@ class SweepPlan:
     v0_floor : float
         Absolute floor of that test: V0 below it counts as converged whatever V0(0) [mixed].
     divergence_limit : float
-        A run stops as diverged when any component of ξ - x leaves this bound.
+        A run stops as diverged when max|ξ - x| exceeds ``divergence_limit`` ×
+        max(1, max|ξ(0) - x(0)|): relative to the start's size (in the units of ξ's
+        components, rad and rad/s) once that is above 1, so that the limit means the same for
+        every radius; > 1.
+    max_evaluations : int
+        Right-hand-side evaluations a run may take; a run that needs more stops as
+        ``failed``, its message saying so (a bound on the work per run, far above what
+        a run takes: 0.3k-9k evaluations on the examples).
     rtol, atol : float
         Integrator tolerances of the observer runs.
     gains : ObserverGains, optional
@@ -154,6 +161,7 @@ class SweepPlan:
     divergence_limit: float = 1e6
     rtol: float = 1e-8
     atol: float = 1e-10
+    max_evaluations: int = 200_000
     gains: object = None
     reference: object = None
 
@@ -161,12 +169,17 @@ class SweepPlan:
         self._check_robot()
         object.__setattr__(self, "k1", _positive_tuple(self.k1, "k1", " [1/s]"))
         object.__setattr__(self, "radii", _positive_tuple(self.radii, "radius", ""))
-        for name, low in (("directions", 1), ("seed", 0), ("samples", 3)):
+        for name, low in (("directions", 1), ("seed", 0), ("samples", 3), ("max_evaluations", 1)):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < low:
                 raise ArgumentError(f"{name} must be an integer >= {low}, got {value!r}")
         for name in ("t_final", "v0_floor", "divergence_limit", "rtol", "atol"):
             object.__setattr__(self, name, as_number(getattr(self, name), name, positive=True))
+        if not self.divergence_limit > 1.0:
+            raise ArgumentError(
+                f"divergence_limit must be > 1 (a multiple of the start's size), got "
+                f"{self.divergence_limit!r}"
+            )
         fraction = as_number(self.converge_fraction, "converge_fraction", positive=True)
         if not fraction < 1.0:
             raise ArgumentError(f"converge_fraction must be in (0, 1), got {fraction!r}")

@@ -99,11 +99,34 @@ def _check_resume(path: Path, plan: SweepPlan, header: dict) -> dict:
         differences.append(
             f"gains differ: file has {old_header.get('gains')!r}, asked {header['gains']!r}"
         )
+    if not differences and old_header.get("flexobs_version") != header["flexobs_version"]:
+        differences.append(
+            f"flexobs version differs: file written by {old_header.get('flexobs_version')!r}, "
+            f"this is {header['flexobs_version']!r}"
+        )
+    if not differences and old_header.get("directions") != header["directions"]:
+        differences.append(
+            f"direction vectors of seed {plan.seed} differ (numpy's random streams may change "
+            "between versions): "
+            + _first_difference(old_header.get("directions"), header["directions"])
+        )
     if differences:
         raise ArgumentError(
             f"--resume: {str(path)!r} holds another sweep: " + "; ".join(differences)
         )
     return records
+
+
+def _first_difference(old, new) -> str:
+    """Where two headers' direction vectors first differ, both values to 6 digits."""
+    if not isinstance(old, list) or len(old) != len(new):
+        return f"the file has {old!r:.80}, this numpy draws {len(new)} vectors"
+    for i, (a, b) in enumerate(zip(old, new, strict=True)):
+        if a != b:
+            mine = ", ".join(f"{v:.6g}" for v in b)
+            theirs = ", ".join(f"{v:.6g}" for v in a) if isinstance(a, list) else repr(a)
+            return f"vector {i}: the file has [{theirs}], this numpy draws [{mine}]"
+    return "(none)"
 
 
 def run_sweep(
@@ -153,6 +176,9 @@ def run_sweep(
     if resume and path.exists():
         records = _check_resume(path, plan, header)
     client = connect(scheduler) if scheduler else None  # fails fast, before any file is made
+    from .engine import check_convergence_time, context_for
+
+    check_convergence_time(context_for(plan))  # SweepWarning when t_final is too short
     todo = [i for i in range(plan.size) if i not in records]
     chunk_size = max(1, min(CHUNK_SIZE, len(todo) // (4 * max(workers, 1)) or 1))
     chunks = plan.chunks(todo, chunk_size)

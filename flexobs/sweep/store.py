@@ -1,12 +1,17 @@
 """The sweep file: JSON lines, a header describing the sweep, then one line per finished run.
 
-Line 1 is ``{"format": "flexobs-sweep", "format_version": 1, "flexobs_version": ...,
+Line 1 is ``{"format": "flexobs-sweep", "format_version": 2, "flexobs_version": ...,
 "plan": SweepPlan.describe(), "robot": name, "robot_fingerprint": ..., "gains": ...,
 "directions": [...]}``, and for a plan of one's own robot also ``"reference": ...`` (its plan
 holds the robot's description, the gains and the reference, :func:`~.run.sweep_header`);
 every further line is one run's record (:meth:`SweepContext.run`), written and flushed as
 soon as the run is back, so that an interrupted sweep loses nothing. A cut last line (the
 process killed while writing) is ignored on reading.
+
+Format version 2 (version 1's records meant something else): the divergence limit is relative
+to the start's size, max|ξ - x| > divergence_limit × max(1, max|ξ(0) - x(0)|), and a run stops
+as ``failed`` after ``max_evaluations`` right-hand-side evaluations. Files of another version
+are refused, also by ``--resume``.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from ..errors import ResultFileError
 __all__ = ["SweepFile", "read_sweep", "FORMAT", "FORMAT_VERSION"]
 
 FORMAT = "flexobs-sweep"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 
 def read_sweep(path: str | Path) -> tuple[dict, dict[int, dict]]:
@@ -48,7 +53,8 @@ def read_sweep(path: str | Path) -> tuple[dict, dict[int, dict]]:
     if header.get("format_version") != FORMAT_VERSION:
         raise ResultFileError(
             f"{str(path)!r} is a sweep file of format version "
-            f"{header.get('format_version')!r}, expected {FORMAT_VERSION}"
+            f"{header.get('format_version')!r}, this flexobs reads and writes format version "
+            f"{FORMAT_VERSION} (the records' meaning changed: run the sweep anew)"
         )
     records: dict[int, dict] = {}
     for number, line in enumerate(lines[1:], start=2):
