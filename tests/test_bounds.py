@@ -194,3 +194,44 @@ def test_bad_input() -> None:
     unlimited = flexobs.ElasticRobot(two_link_model("PX"), 100.0, 0.1)
     with pytest.raises(ModelError, match="'j2' .* prismatic without finite limits"):
         robot_bounds(unlimited)
+
+
+# ---------------------------------------------------------------------------------- own box
+def test_bounds_over_a_given_box_hold_there_and_are_cached_by_it(puma) -> None:
+    lower, upper, _ = joint_box(puma)
+    wide = upper.copy()
+    wide[1] = 1.2  # joint 2 beyond its URDF upper limit 0.785 rad
+    bounds = robot_bounds(puma, samples=500, upper=wide)
+    assert bounds.box == "given" and robot_bounds(puma).box == "URDF limits"
+    np.testing.assert_array_equal(bounds.lower, lower)  # not given: the URDF's
+    np.testing.assert_array_equal(bounds.upper, wide)
+    described = bounds.describe()
+    assert described["box"] == "given" and described["upper"][1] == 1.2
+    assert robot_bounds(puma, samples=500, upper=wide) is bounds  # the box is in the key
+    assert robot_bounds(puma, samples=500) is not bounds
+    # Safe over that box: 3000 uniform configurations of it (another generator) with a random
+    # speed direction each, at least 100 of them beyond the URDF range of joint 2.
+    rng = np.random.default_rng(7)
+    q = rng.uniform(lower, wide, (3000, puma.nv))
+    assert np.count_nonzero(q[:, 1] > upper[1]) > 100
+    for point in q:
+        eigenvalues = np.linalg.eigvalsh(puma.B1(point))
+        assert bounds.B1m <= eigenvalues[0] and eigenvalues[-1] <= bounds.B1M
+        v = rng.normal(size=puma.nv)
+        assert np.linalg.norm(puma.C1(point, v), 2) <= bounds.C1M * np.linalg.norm(v)
+    # A revolute range beyond a full turn is one turn, from its lower end.
+    turn = robot_bounds(puma, samples=50, lower=np.full(6, -4.0), upper=np.full(6, 4.0))
+    np.testing.assert_allclose(turn.upper, -4.0 + 2 * np.pi, rtol=0, atol=1e-15)
+
+
+def test_a_given_box_is_checked(puma) -> None:
+    with pytest.raises(flexobs.errors.ShapeError, match=r"lower must have shape \(6,\)"):
+        robot_bounds(puma, lower=np.zeros(5))
+    with pytest.raises(ArgumentError, match="upper must be finite"):
+        robot_bounds(puma, upper=np.full(6, np.inf))
+    with pytest.raises(ArgumentError, match="lower must not exceed upper: joint .* 1 > upper 0"):
+        robot_bounds(puma, lower=np.ones(6), upper=np.zeros(6))
+    # the unlimited prismatic joint takes its range from the box
+    unlimited = flexobs.ElasticRobot(two_link_model("PX"), 100.0, 0.1)
+    bounds = robot_bounds(unlimited, samples=50, lower=[-1.0, -0.5], upper=[1.0, 0.5])
+    assert bounds.upper.tolist() == [1.0, 0.5] and bounds.sampled == (False, True)

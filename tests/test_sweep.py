@@ -274,14 +274,15 @@ def test_no_run_inside_a_certified_radius_fails():
     for robot, k1 in (("pendulum", [30.0, 300.0]), ("puma560", [100.0, 1000.0])):
         plan = SweepPlan(robot, k1=k1, radii=[1e-3, 1e-2, 0.1, 1.0], directions=2, t_final=2.0)
         context = context_for(plan)
-        radii = {
-            k: certified_radii(context.robot, context.gains_for(k), context.reference, 2.0)
-            for k in plan.k1
-        }
+        envelope = context.plant.envelope()
+        radii = {k: certified_radii(context.robot, context.gains_for(k), envelope) for k in plan.k1}
         inside = 0
         for index in range(plan.size):
             k, radius, _ = plan.run(index)
-            if any(r is not None and h and radius < r for r, h, _ in radii[k].values()):
+            if any(
+                r is not None and h and radius < r
+                for r, h, _ in (radii[k][bound] for bound in ("paper", "sharp"))
+            ):
                 inside += 1
                 _, errors, v0, status, message, _ = context.trajectory(index)
                 record = classify(plan, context.times, errors, v0, status, message)
@@ -370,3 +371,69 @@ def test_slowest_rate_and_the_short_t_final_warning(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error", SweepWarning)
         assert check_convergence_time(context_for(longer))[100.0] == pytest.approx(expected)
+
+
+def _plant_result(context, count: int):
+    """The plant run at ``count`` evenly spaced times as a SimulationResult (observer = truth)."""
+    from flexobs.io.results import SimulationResult
+
+    n = context.n
+    t = np.linspace(0.0, context.plan.t_final, count)
+    states = context.plant.states(t).reshape(count, 4, n)
+    reference = context.reference.evaluate_many(t)
+    x = states.copy()
+    x[:, 0] -= reference[:, 0]  # (6)
+    x[:, 1] -= reference[:, 1]
+    robot = context.robot
+    return SimulationResult(
+        t=t, x=x, x_hat=x.copy(), u=np.zeros((count, n)), reference=reference, xi=x.copy(),
+        robot_name=robot.name, robot_fingerprint=robot.fingerprint(),
+        joint_names=robot.joint_names,
+    )  # fmt: skip
+
+
+def test_certificates_are_for_the_plant_run_the_sweep_integrates(tmp_path):
+    """α1 and the joint box come from the plant run; the certificate holds along that run."""
+    from flexobs.sweep.summary import certificate_box
+    from flexobs.theory import certify, robot_bounds
+    from flexobs.theory.bounds import joint_box
+
+    # PUMA 560, Example 2 over 4 s: qd2 = tanh(2) = 0.96 rad, beyond joint 2's upper limit
+    # 0.785 rad, and the plant fed the true state is faster than the reference.
+    plan = SweepPlan("puma560", k1=[1e5], radii=[1e-3], directions=1, t_final=4.0)
+    context = context_for(plan)
+    envelope = context.plant.envelope()
+    fine = _plant_result(context, 40_003)  # another grid, ten times as dense
+    speed = np.linalg.norm(fine.q1_dot, axis=1)
+    assert np.max(speed) <= envelope.alpha1
+    # Both grids resolve the peak: near it ‖q1'‖ is flat, so the two grids' (one holds the
+    # solver's steps) differ by the curvature times the gap squared, measured 1.3e-6 relative.
+    assert envelope.peak_speed == pytest.approx(np.max(speed), rel=1e-5)
+    assert envelope.speed_allowance < 0.05 * envelope.peak_speed  # a small addition
+    assert envelope.alpha1 > 1.2 * np.max(np.linalg.norm(fine.reference[:, 1], axis=1))
+    urdf_lower, urdf_upper, _ = joint_box(context.robot)
+    lower, upper = certificate_box(context.robot, envelope)
+    assert np.all(lower <= urdf_lower) and np.all(upper >= urdf_upper)
+    assert np.all(fine.q1 >= lower) and np.all(fine.q1 <= upper)
+    assert upper[1] >= np.max(fine.q1[:, 1]) > urdf_upper[1] + 0.1
+    # The sweep's certificates, and certify() with the run itself as trajectory: it holds.
+    result = run_sweep(plan, tmp_path / "s.jsonl", workers=1)
+    inputs = result.certificate_inputs
+    assert inputs["alpha1"] == envelope.alpha1 and inputs["upper"] == upper.tolist()
+    assert "peak ‖q1'‖" in inputs["alpha1_source"]
+    assert result.summaries[0].alpha1 == envelope.alpha1
+    bounds = robot_bounds(context.robot, lower=lower, upper=upper)
+    for bound in ("paper", "sharp"):
+        radius, holds, note = result.certificates[1e5][bound]  # paper's: k1 > ~1e5 1/s
+        assert holds, note
+        c = certify(context.robot, context.gains_for(1e5), envelope.alpha1, bound=bound,
+                    bounds=bounds, trajectory=fine)  # fmt: skip
+        assert c.holds, c.explanation
+        assert c.radius == radius
+    # The reference's α1 (peak ‖qd'‖ + 20 %) and the URDF range do not cover this run.
+    old = certify(context.robot, context.gains_for(1e5), reference=context.reference,
+                  t_final=4.0, trajectory=fine)  # fmt: skip
+    assert not old.holds and "above alpha1" in old.explanation
+    assert "leaves the range" in old.explanation
+    written = write_summary(tmp_path / "s.json", result.summaries, plan, inputs)
+    assert json.loads(written.read_text())["certificate_inputs"]["alpha1"] == envelope.alpha1

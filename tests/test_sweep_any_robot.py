@@ -213,14 +213,19 @@ def test_robot_sweep_file_certificates_and_resume(tmp_path):
     assert header["gains"] == plan.gains.describe()
     assert header["reference"] == plan.reference.describe()
     assert all(r["status"] in ("converged", "unconverged") for r in records.values())
-    # The certified radii of the plan's gains (k1 replaced) and reference.
-    from flexobs.theory import certify
+    # The certified radii of the plan's gains (k1 replaced), for its plant run: α1 its peak
+    # link speed, the bounds over the joint box that holds the URDF range and the run's q1(t).
+    from flexobs.sweep.engine import context_for
+    from flexobs.theory import certify, robot_bounds
 
+    envelope = context_for(plan).plant.envelope()
+    inputs = result.certificate_inputs
+    assert inputs["alpha1"] == envelope.alpha1
+    bounds = robot_bounds(robot, lower=inputs["lower"], upper=inputs["upper"])
     for k1 in plan.k1:
         gains = dataclasses.replace(plan.gains, k1=k1)
         for bound in ("paper", "sharp"):
-            expected = certify(robot, gains, bound=bound, reference=plan.reference,
-                               t_final=plan.t_final)  # fmt: skip
+            expected = certify(robot, gains, envelope.alpha1, bound=bound, bounds=bounds)
             assert result.certificates[k1][bound][:2] == (expected.radius, expected.holds)
     # Resuming the same plan adds nothing; with an equal robot loaded anew it is the same plan.
     again = run_sweep(_tiny(_ur5()), path, resume=True, workers=1, certificates=False)

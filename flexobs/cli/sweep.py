@@ -226,8 +226,14 @@ def _run_sweep(args: argparse.Namespace) -> int:
         f"recorded in {out}"
     )
     print(format_table(result.summaries), end="")
+    inputs = result.certificate_inputs
+    if inputs is not None:
+        box = ", ".join(f"[{a:.4g}, {b:.4g}]" for a, b in zip(inputs["lower"], inputs["upper"],
+                                                             strict=True))  # fmt: skip
+        print(f"certified for alpha1 = {inputs['alpha1']:.6g} rad/s ({inputs['alpha1_source']}), "
+              f"bounds over the joint box {box} [rad or m]")  # fmt: skip
     if args.summary:
-        write_summary(args.summary, result.summaries, plan)
+        write_summary(args.summary, result.summaries, plan, inputs)
     if args.plot:
         plot_sweep(
             result.summaries, args.plot, title=f"{plan.label}: region of attraction",

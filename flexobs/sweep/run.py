@@ -11,7 +11,7 @@ from ..errors import ArgumentError
 from .executors import connect, default_workers, run_dask, run_local
 from .plan import SweepPlan
 from .store import FORMAT, FORMAT_VERSION, SweepFile, read_sweep
-from .summary import K1Summary, certified_radii, summarise
+from .summary import K1Summary, certificate_box, certified_radii, summarise
 
 __all__ = ["run_sweep", "SweepResult", "sweep_header"]
 
@@ -37,6 +37,12 @@ class SweepResult:
         Runs computed in this call.
     wall_time : float
         Wall time of this call's runs [s].
+    certificates : dict
+        k1 -> :func:`~flexobs.sweep.summary.certified_radii` (empty without certificates).
+    certificate_inputs : dict or None
+        What the certificates were computed for: ``alpha1`` [rad/s] with ``alpha1_source``,
+        the joint box ``lower``, ``upper`` [rad or m] with ``box_source``, and the plant run's
+        ``envelope`` (:meth:`PlantEnvelope.describe`); None without certificates.
     """
 
     plan: SweepPlan
@@ -46,6 +52,7 @@ class SweepResult:
     new_runs: int
     wall_time: float
     certificates: dict = field(default_factory=dict)
+    certificate_inputs: dict | None = None
 
 
 def sweep_header(plan: SweepPlan, robot, gains, reference=None) -> dict:
@@ -207,10 +214,24 @@ def run_sweep(
         if client is not None:
             client.close()
     wall_time = time.perf_counter() - started
-    radii = {}
+    radii, inputs = {}, None
     if certificates:
+        envelope = context_for(plan).plant.envelope()
         for k1 in plan.k1:
-            radii[k1] = certified_radii(robot, _with_k1(gains, k1), reference, plan.t_final)
+            radii[k1] = certified_radii(robot, _with_k1(gains, k1), envelope)
+        lower, upper = certificate_box(robot, envelope)
+        inputs = {
+            "alpha1": envelope.alpha1,
+            "alpha1_source": (
+                f"peak ‖q1'‖ {envelope.peak_speed:.6g} rad/s of the plant run over "
+                f"[0, {plan.t_final:g}] s ({envelope.samples} samples) plus "
+                f"{envelope.speed_allowance:.3g} rad/s between samples"
+            ),
+            "lower": lower.tolist(),
+            "upper": upper.tolist(),
+            "box_source": "the URDF range widened to the plant run's q1(t)",
+            "envelope": envelope.describe(),
+        }
     return SweepResult(
         plan=plan,
         records=records,
@@ -219,6 +240,7 @@ def run_sweep(
         new_runs=len(todo),
         wall_time=wall_time,
         certificates=radii,
+        certificate_inputs=inputs,
     )
 
 

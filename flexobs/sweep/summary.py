@@ -5,7 +5,10 @@ run converged (every run at that radius and at every smaller one), and the *firs
 smallest radius at which some run did not converge; the region of attraction, sampled in the
 plan's directions, reaches at least the first and not in every direction to the second. The
 certified radii are those of :func:`flexobs.theory.certify` with ``bound="paper"`` (Theorem 1,
-bound (21)) and ``bound="sharp"``.
+bound (21)) and ``bound="sharp"``, for the plant run the sweep integrates: α1 is that run's peak
+link speed ‖q1'(t)‖ (with the allowance between samples of
+:class:`~flexobs.sweep.plant.PlantEnvelope`), and the robot bounds hold over the joint box that
+contains both the URDF range and the run's q1(t) (:func:`certificate_box`).
 """
 
 from __future__ import annotations
@@ -16,7 +19,14 @@ import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-__all__ = ["K1Summary", "summarise", "certified_radii", "write_summary", "format_table"]
+__all__ = [
+    "K1Summary",
+    "summarise",
+    "certified_radii",
+    "certificate_box",
+    "write_summary",
+    "format_table",
+]
 
 
 @dataclass(frozen=True)
@@ -43,6 +53,9 @@ class K1Summary:
         Whether the certificate's conditions hold.
     complete : bool
         Whether every run of this k1 is recorded.
+    alpha1 : float or None
+        The α1 of the certificates: the plant run's peak ‖q1'‖ plus the allowance between
+        samples [rad/s]; None without certificates.
     """
 
     k1: float
@@ -56,25 +69,65 @@ class K1Summary:
     paper_holds: bool | None
     sharp_holds: bool | None
     complete: bool
+    alpha1: float | None = None
 
 
-def certified_radii(robot, gains, reference, t_final: float) -> dict:
+def certificate_box(robot, envelope) -> tuple:
+    """The joint box the certificates' robot bounds hold over: URDF range ∪ the run's q1(t).
+
+    Parameters
+    ----------
+    robot : ElasticRobot
+    envelope : PlantEnvelope
+        Of the plant run (:meth:`PlantRun.envelope`).
+
+    Returns
+    -------
+    lower, upper : numpy.ndarray, shape (n,)
+        [rad or m]: the URDF range of :func:`flexobs.theory.bounds.joint_box` widened to the
+        run's q1_min, q1_max.
+    """
+    import numpy as np
+
+    from ..theory.bounds import joint_box
+
+    lower, upper, _ = joint_box(robot)
+    return np.minimum(lower, envelope.q1_min), np.maximum(upper, envelope.q1_max)
+
+
+def certified_radii(robot, gains, envelope) -> dict:
     """{"paper": (radius, holds, note), "sharp": ...} from :func:`flexobs.theory.certify`.
 
-    Each entry is (None, None, reason) when the certificate cannot be computed.
+    For the plant run of ``envelope``: α1 = ``envelope.alpha1`` and robot bounds over
+    :func:`certificate_box` (module docstring). Each entry is (None, None, reason) when the
+    certificate cannot be computed.
+
+    Parameters
+    ----------
+    robot : ElasticRobot
+    gains : ObserverGains
+        With the k1 of the entry.
+    envelope : PlantEnvelope
+        Peak link speed and q1 range of the plant run (:meth:`PlantRun.envelope`).
     """
     try:
-        from ..theory import certify
+        from ..theory import certify, robot_bounds
     except ImportError:
         return {b: (None, None, "flexobs.theory.certify is not available") for b in BOUNDS}
     out = {}
+    try:
+        lower, upper = certificate_box(robot, envelope)
+        bounds = robot_bounds(robot, lower=lower, upper=upper)
+    except Exception as exc:  # noqa: BLE001 - reported, not fatal
+        return {b: (None, None, f"{type(exc).__name__}: {exc}") for b in BOUNDS}
     for bound in BOUNDS:
         try:
-            certificate = certify(robot, gains, bound=bound, reference=reference, t_final=t_final)
+            certificate = certify(robot, gains, envelope.alpha1, bound=bound, bounds=bounds)
         except Exception as exc:  # noqa: BLE001 - a certificate that fails is reported, not fatal
             out[bound] = (None, None, f"{type(exc).__name__}: {exc}")
             continue
-        out[bound] = (float(certificate.radius), bool(certificate.holds), "")
+        out[bound] = (float(certificate.radius), bool(certificate.holds), certificate.explanation)
+    out["alpha1"] = float(envelope.alpha1)
     return out
 
 
@@ -107,6 +160,7 @@ def summarise(plan, records: dict, certificates: dict | None = None) -> list[K1S
         rates = sorted(r["rate"] for r in mine if r["converged"] and r["rate"] is not None)
         median = rates[len(rates) // 2] if rates else None
         certificate = certificates.get(k1, {})
+        alpha1 = certificate.get("alpha1")
         paper = certificate.get("paper", (None, None, ""))
         sharp = certificate.get("sharp", (None, None, ""))
         out.append(
@@ -122,6 +176,7 @@ def summarise(plan, records: dict, certificates: dict | None = None) -> list[K1S
                 paper_holds=paper[1],
                 sharp_holds=sharp[1],
                 complete=len(mine) == per_k1,
+                alpha1=alpha1,
             )
         )
     return out
@@ -162,8 +217,14 @@ def _json_value(value):
     return value
 
 
-def write_summary(path: str | Path, summaries: list[K1Summary], plan) -> Path:
-    """Write the summaries as CSV (``.csv``) or JSON (anything else); returns the path."""
+def write_summary(
+    path: str | Path, summaries: list[K1Summary], plan, certificate_inputs: dict | None = None
+) -> Path:
+    """Write the summaries as CSV (``.csv``) or JSON (anything else); returns the path.
+
+    ``certificate_inputs`` (:attr:`SweepResult.certificate_inputs`: α1, its source and the
+    joint box of the certificates) goes into the JSON; the CSV has α1 per row.
+    """
     path = Path(path)
     rows = [{k: _json_value(v) for k, v in asdict(s).items()} for s in summaries]
     if path.suffix.lower() == ".csv":
@@ -173,7 +234,15 @@ def write_summary(path: str | Path, summaries: list[K1Summary], plan) -> Path:
             writer.writerows(rows)
     else:
         path.write_text(
-            json.dumps({"plan": plan.describe(), "summary": rows}, indent=2) + "\n",
+            json.dumps(
+                {
+                    "plan": plan.describe(),
+                    "certificate_inputs": certificate_inputs,
+                    "summary": rows,
+                },
+                indent=2,
+            )  # fmt: skip
+            + "\n",
             encoding="utf-8",
         )
     return path

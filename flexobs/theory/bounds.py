@@ -3,7 +3,8 @@
     B1m <= λm(B1(q1)) <= λM(B1(q1)) <= B1M,   ‖C1(q1, v)‖ <= C1M ‖v‖            (3), (4)
 
 for every q1 in the joint range (the URDF limits; a revolute joint without limits, or with a
-range longer than a full turn, over one full turn, since B1 and C1 are 2π-periodic in it).
+range longer than a full turn, over one full turn, since B1 and C1 are 2π-periodic in it), or
+over a box of one's own (``lower=``, ``upper=``: for a run that leaves the URDF range, say).
 
 How each bound is obtained
 --------------------------
@@ -45,7 +46,7 @@ from scipy.optimize import minimize
 from scipy.stats import qmc
 
 from .._validate import as_number
-from ..errors import ArgumentError, ArgumentTypeError, ModelError
+from ..errors import ArgumentError, ArgumentTypeError, ModelError, ShapeError
 from ..model.robot import ElasticRobot
 
 __all__ = [
@@ -190,6 +191,9 @@ class RobotBounds:
         Time taken to compute the bounds [s].
     details : dict of str to BoundEstimate
         How each bound was obtained.
+    box : str
+        Where the joint range came from: ``"URDF limits"`` or ``"given"`` (``lower=``,
+        ``upper=`` of :func:`robot_bounds`, with the URDF range where one was not given).
     """
 
     robot_name: str
@@ -207,6 +211,7 @@ class RobotBounds:
     seconds: float
     details: dict
     sample_set: SampleSet | None = field(default=None, repr=False, compare=False)
+    box: str = "URDF limits"
 
     def describe(self) -> dict:
         """A JSON-serialisable description."""
@@ -216,6 +221,7 @@ class RobotBounds:
             "joint_names": list(self.joint_names),
             "lower": self.lower.tolist(),
             "upper": self.upper.tolist(),
+            "box": self.box,
             "sampled": list(self.sampled),
             "B1m": self.B1m,
             "B1M": self.B1M,
@@ -291,6 +297,59 @@ def joint_box(robot: ElasticRobot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return lower, upper, sampled
 
 
+def _given_box(robot: ElasticRobot, lower, upper) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`joint_box` with ``lower`` and/or ``upper`` (n,) [rad or m] replacing its ends.
+
+    A revolute coordinate whose given range is longer than a full turn is sampled over one
+    full turn from its lower end (B1 and C1 are 2π-periodic in it).
+    """
+    try:
+        default_lower, default_upper, sampled = joint_box(robot)
+    except ModelError:
+        if lower is None or upper is None:
+            raise
+        default_lower, default_upper = robot.lower_limits, robot.upper_limits
+        sampled = np.array(_sampled_joints(robot))
+    ends = []
+    for name, value, default in (("lower", lower, default_lower), ("upper", upper, default_upper)):
+        if value is None:
+            ends.append(default)
+            continue
+        try:
+            value = np.array(value, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ArgumentTypeError(f"{name} must be an array of numbers, got {value!r}") from exc
+        if value.shape != (robot.nv,):
+            raise ShapeError(
+                f"{name} must have shape ({robot.nv},) (one value per joint of {robot.name!r}) "
+                f"[rad or m], got shape {value.shape}"
+            )
+        if not np.all(np.isfinite(value)):
+            raise ArgumentError(f"{name} must be finite [rad or m], got {value.tolist()}")
+        ends.append(value)
+    lower, upper = ends
+    if np.any(lower > upper):
+        j = int(np.flatnonzero(lower > upper)[0])
+        raise ArgumentError(
+            f"lower must not exceed upper: joint {robot.joint_names[j]!r} has lower "
+            f"{lower[j]:.6g} > upper {upper[j]:.6g} [rad or m]"
+        )
+    lower, upper = lower.copy(), upper.copy()
+    for j, kind in enumerate(robot.joint_types):
+        if kind == "revolute" and upper[j] - lower[j] > 2 * math.pi:
+            upper[j] = lower[j] + 2 * math.pi
+    return lower, upper, sampled
+
+
+def _sampled_joints(robot: ElasticRobot) -> tuple[bool, ...]:
+    """Per coordinate: whether B1 and C1 depend on it (False for root joints)."""
+    sampled = np.ones(robot.nv, dtype=bool)
+    for joint in range(1, robot.model.njoints):
+        if robot.model.parents[joint] == 0:
+            sampled[robot.model.joints[joint].idx_q] = False
+    return tuple(bool(s) for s in sampled)
+
+
 def _is_limit(value: float) -> bool:
     """Whether a joint limit is a real one (Pinocchio writes ±DBL_MAX for "none")."""
     return math.isfinite(value) and abs(value) < _NO_LIMIT
@@ -320,11 +379,13 @@ def robot_bounds(
     samples: int = 2000,
     seed: int = 0,
     safety_margin: float = SAFETY_MARGIN,
+    lower=None,
+    upper=None,
 ) -> RobotBounds:
     """B1m, B1M of (3) and C1M of (4) over the joint range (module docstring for the method).
 
-    Results are cached per rigid-link fingerprint, joint range, ``samples``, ``seed`` and
-    ``safety_margin``: a second call returns the same object.
+    Results are cached per rigid-link fingerprint, joint range (the box actually used, given or
+    not), ``samples``, ``seed`` and ``safety_margin``: a second call returns the same object.
 
     Parameters
     ----------
@@ -336,6 +397,10 @@ def robot_bounds(
         Seed of the scrambled Halton sequence [-].
     safety_margin : float
         Relative widening of sampled extremes towards the safe side, >= 0 [-].
+    lower, upper : array_like, shape (n,), optional
+        A joint box of one's own [rad or m], replacing the URDF range's lower or upper ends
+        (finite, lower <= upper; a revolute range beyond a full turn is cut to one turn).
+        Root joints stay unsampled whatever the box. Recorded as ``box = "given"``.
 
     Returns
     -------
@@ -346,9 +411,12 @@ def robot_bounds(
     ArgumentTypeError
         If ``robot`` is not an ElasticRobot.
     ArgumentError
-        If ``samples`` < 1, ``seed`` < 0 or ``safety_margin`` < 0.
+        If ``samples`` < 1, ``seed`` < 0 or ``safety_margin`` < 0, or for a ``lower`` above
+        ``upper`` or a non-finite end.
+    ShapeError
+        For ``lower`` or ``upper`` not of shape (n,).
     ModelError
-        For a prismatic joint without finite limits.
+        For a prismatic joint without finite limits (and no box given for it).
     """
     if not isinstance(robot, ElasticRobot):
         raise ArgumentTypeError(f"robot must be an ElasticRobot, got {type(robot).__name__}")
@@ -359,9 +427,14 @@ def robot_bounds(
     safety_margin = as_number(safety_margin, "safety_margin")
     if safety_margin < 0:
         raise ArgumentError(f"safety_margin must be >= 0, got {safety_margin!r}")
-    lower, upper, sampled = joint_box(robot)
+    given = lower is not None or upper is not None
+    if given:
+        lower, upper, sampled = _given_box(robot, lower, upper)
+    else:
+        lower, upper, sampled = joint_box(robot)
+    box = "given" if given else "URDF limits"
     key = (robot.rigid_fingerprint(), lower.tobytes(), upper.tobytes(), int(samples), int(seed),
-           safety_margin)  # fmt: skip
+           safety_margin, box)  # fmt: skip
     if key in _CACHE:
         return _CACHE[key]
     started = time.perf_counter()
@@ -370,15 +443,15 @@ def robot_bounds(
     else:
         bounds = _sampled_bounds(robot, lower, upper, sampled, int(samples), int(seed),
                                  safety_margin)  # fmt: skip
-    bounds = _with_time(bounds, time.perf_counter() - started)
+    bounds = _with_time(bounds, time.perf_counter() - started, box)
     _CACHE[key] = bounds
     return bounds
 
 
-def _with_time(bounds: RobotBounds, seconds: float) -> RobotBounds:
+def _with_time(bounds: RobotBounds, seconds: float, box: str) -> RobotBounds:
     from dataclasses import replace
 
-    return replace(bounds, seconds=seconds)
+    return replace(bounds, seconds=seconds, box=box)
 
 
 def _exact_bounds(robot, lower, upper, sampled) -> RobotBounds:
