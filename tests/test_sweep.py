@@ -410,6 +410,11 @@ def test_certificates_are_for_the_plant_run_the_sweep_integrates(tmp_path):
     # solver's steps) differ by the curvature times the gap squared, measured 1.3e-6 relative.
     assert envelope.peak_speed == pytest.approx(np.max(speed), rel=1e-5)
     assert envelope.speed_allowance < 0.05 * envelope.peak_speed  # a small addition
+    # allowance = twice max‖q1''‖ × h / 2; q1'' by central differences of the dense grid
+    # (steps of 1e-4 s, 1 % well above their error on the elastic oscillations)
+    acceleration = np.gradient(fine.q1_dot, fine.t, axis=0)
+    expected = np.max(np.linalg.norm(acceleration, axis=1)) * envelope.spacing
+    assert envelope.speed_allowance == pytest.approx(expected, rel=1e-2)
     assert envelope.alpha1 > 1.2 * np.max(np.linalg.norm(fine.reference[:, 1], axis=1))
     urdf_lower, urdf_upper, _ = joint_box(context.robot)
     lower, upper = certificate_box(context.robot, envelope)

@@ -222,6 +222,11 @@ def test_robot_sweep_file_certificates_and_resume(tmp_path):
     inputs = result.certificate_inputs
     assert inputs["alpha1"] == envelope.alpha1
     bounds = robot_bounds(robot, lower=inputs["lower"], upper=inputs["upper"])
+    assert bounds.lower.tolist() == inputs["lower"] and bounds.upper.tolist() == inputs["upper"]
+    # The UR5's joints without limits or with limits a full turn apart keep one turn (B1 and
+    # C1 are 2π-periodic in them): no range is wider than that.
+    widths = np.array(inputs["upper"]) - np.array(inputs["lower"])
+    assert np.all(widths <= 2 * np.pi + 1e-12)
     for k1 in plan.k1:
         gains = dataclasses.replace(plan.gains, k1=k1)
         for bound in ("paper", "sharp"):

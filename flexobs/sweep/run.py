@@ -11,7 +11,7 @@ from ..errors import ArgumentError
 from .executors import connect, default_workers, run_dask, run_local
 from .plan import SweepPlan
 from .store import FORMAT, FORMAT_VERSION, SweepFile, read_sweep
-from .summary import K1Summary, certificate_box, certified_radii, summarise
+from .summary import K1Summary, certificate_bounds, certificate_box, certified_radii, summarise
 
 __all__ = ["run_sweep", "SweepResult", "sweep_header"]
 
@@ -219,7 +219,19 @@ def run_sweep(
         envelope = context_for(plan).plant.envelope()
         for k1 in plan.k1:
             radii[k1] = certified_radii(robot, _with_k1(gains, k1), envelope)
-        lower, upper = certificate_box(robot, envelope)
+        try:
+            box = certificate_bounds(robot, envelope)  # cached: the certificates' bounds
+            lower, upper, box_source = (
+                box.lower,
+                box.upper,
+                (
+                    "the URDF range widened to the plant run's q1(t) (a full turn kept for a "
+                    "revolute joint without limits)"
+                ),
+            )
+        except Exception as exc:  # noqa: BLE001 - the certificates report it
+            lower, upper = certificate_box(robot, envelope)
+            box_source = f"no bounds ({type(exc).__name__}: {exc})"
         inputs = {
             "alpha1": envelope.alpha1,
             "alpha1_source": (
@@ -229,7 +241,7 @@ def run_sweep(
             ),
             "lower": lower.tolist(),
             "upper": upper.tolist(),
-            "box_source": "the URDF range widened to the plant run's q1(t)",
+            "box_source": box_source,
             "envelope": envelope.describe(),
         }
     return SweepResult(

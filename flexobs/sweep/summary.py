@@ -24,6 +24,7 @@ __all__ = [
     "summarise",
     "certified_radii",
     "certificate_box",
+    "certificate_bounds",
     "write_summary",
     "format_table",
 ]
@@ -75,6 +76,10 @@ class K1Summary:
 def certificate_box(robot, envelope) -> tuple:
     """The joint box the certificates' robot bounds hold over: URDF range ∪ the run's q1(t).
 
+    A revolute coordinate whose range is a full turn already (no URDF limits, or limits more
+    than a turn apart) keeps it: B1 and C1 are 2π-periodic in it, so that turn covers every
+    q1(t).
+
     Parameters
     ----------
     robot : ElasticRobot
@@ -84,15 +89,27 @@ def certificate_box(robot, envelope) -> tuple:
     Returns
     -------
     lower, upper : numpy.ndarray, shape (n,)
-        [rad or m]: the URDF range of :func:`flexobs.theory.bounds.joint_box` widened to the
-        run's q1_min, q1_max.
+        [rad or m]: the range of :func:`flexobs.theory.bounds.joint_box` widened to the run's
+        q1_min, q1_max.
     """
     import numpy as np
 
     from ..theory.bounds import joint_box
 
     lower, upper, _ = joint_box(robot)
-    return np.minimum(lower, envelope.q1_min), np.maximum(upper, envelope.q1_max)
+    revolute = np.array([kind == "revolute" for kind in robot.joint_types])
+    periodic = revolute & (upper - lower >= 2 * math.pi - 1e-12)
+    wide_lower = np.where(periodic, lower, np.minimum(lower, envelope.q1_min))
+    wide_upper = np.where(periodic, upper, np.maximum(upper, envelope.q1_max))
+    return wide_lower, wide_upper
+
+
+def certificate_bounds(robot, envelope):
+    """:func:`flexobs.theory.robot_bounds` over :func:`certificate_box` (cached there)."""
+    from ..theory import robot_bounds
+
+    lower, upper = certificate_box(robot, envelope)
+    return robot_bounds(robot, lower=lower, upper=upper)
 
 
 def certified_radii(robot, gains, envelope) -> dict:
@@ -111,13 +128,12 @@ def certified_radii(robot, gains, envelope) -> dict:
         Peak link speed and q1 range of the plant run (:meth:`PlantRun.envelope`).
     """
     try:
-        from ..theory import certify, robot_bounds
+        from ..theory import certify
     except ImportError:
         return {b: (None, None, "flexobs.theory.certify is not available") for b in BOUNDS}
     out = {}
     try:
-        lower, upper = certificate_box(robot, envelope)
-        bounds = robot_bounds(robot, lower=lower, upper=upper)
+        bounds = certificate_bounds(robot, envelope)
     except Exception as exc:  # noqa: BLE001 - reported, not fatal
         return {b: (None, None, f"{type(exc).__name__}: {exc}") for b in BOUNDS}
     for bound in BOUNDS:
