@@ -9,19 +9,19 @@ motor-velocity errors and the cost per sample.
 Cases
 -----
 ``"pendulum"``
-    Example 1 (:func:`~flexobs.paper.examples.example1_setup` with P1 = 1): the elastic
-    pendulum tracking qd = tanh(t/2) under its :class:`~flexobs.TrackingController`. It has no
-    gearbox data; its motor encoder is given a gear ratio of :data:`PENDULUM_GEAR_RATIO` = 50.
+    Example 1 (:func:`flexobs.paper.examples.example1_setup` with P1 = 1): the elastic
+    pendulum tracking qd = tanh(t/2) under its :class:`flexobs.TrackingController`. It has no
+    gearbox data; its motor encoder is given a gear ratio of ``PENDULUM_GEAR_RATIO`` = 50.
 ``"puma560"``
-    Example 2, case 1 (:func:`~flexobs.paper.examples.example2_setup`): the PUMA 560 tracking
+    Example 2, case 1 (:func:`flexobs.paper.examples.example2_setup`): the PUMA 560 tracking
     qd = (0, tanh(t/2), tanh(t/2), 0, 0, 0), with the gear ratios of the bundled
     ``puma560.sensors.toml`` (Armstrong, Khatib & Burdick 1986).
 
-Each case starts at rest at q = 0 and is recorded with :func:`~flexobs.simulation.sampled.record`
+Each case starts at rest at q = 0 and is recorded with :func:`flexobs.simulation.sampled.record`
 (the controller sees the true state at each sample, its torque is held until the next). The
 controller never sees the sensors, so the trajectory does not depend on them: each plant is
 integrated once and its true states are read through every sensor setting with
-:meth:`~flexobs.sensors.Sensors.measure`, exactly what ``record`` does with those sensors.
+:meth:`flexobs.sensors.Sensors.measure`, exactly what ``record`` does with those sensors.
 
 Sensor settings (:data:`SETTINGS`, :func:`sensor_settings`), all at 1 kHz
 -------------------------------------------------------------------------
@@ -31,9 +31,9 @@ Sensor settings (:data:`SETTINGS`, :func:`sensor_settings`), all at 1 kHz
     2^14 counts per link revolution; 2^17 counts per motor-shaft revolution, the motor turning
     the case's gear ratio times per revolution of q2 (one count is 2π / (2^17 G) rad of q2).
 ``"noisy"``
-    Quantized, plus Gaussian noise of :data:`LINK_NOISE` = 1e-4 rad on y1,
-    :data:`MOTOR_NOISE` = 1e-5 rad on y2 (link side), and on the logged torque
-    :data:`TORQUE_NOISE_FRACTION` = 0.1 % of each joint's peak |u| in the evaluation run.
+    Quantized, plus Gaussian noise of ``LINK_NOISE`` = 1e-4 rad on y1,
+    ``MOTOR_NOISE`` = 1e-5 rad on y2 (link side), and on the logged torque
+    ``TORQUE_NOISE_FRACTION`` = 0.1 % of each joint's peak |u| in the evaluation run.
 ``"delayed"``
     Quantized, positions one sample late (the torque is not delayed).
 ``"model-error"``
@@ -42,14 +42,14 @@ Sensor settings (:data:`SETTINGS`, :func:`sensor_settings`), all at 1 kHz
     mass, first moment and rotational inertia of every link body ``link_inertia`` = -10 %
     (:func:`perturbed_robot`). The estimators and the controller keep the nominal model.
 
-Estimators (:data:`~flexobs.estimators.catalogue.ESTIMATORS`)
+Estimators (:data:`flexobs.estimators.catalogue.ESTIMATORS`)
 -------------------------------------------------------------
 ``observer``: observer (10) with the robot's default gains (Example 1 with P1 = 1, Example 2
-case 1; :func:`~flexobs.estimators.catalogue.default_gains`), never tuned here, given the
+case 1; :func:`flexobs.estimators.catalogue.default_gains`), never tuned here, given the
 case's reference qd(t). ``observer-designed``: the same observer with gains designed for the
-setting's sensors by :func:`~flexobs.estimators.design.design_gains` (from the model and the
+setting's sensors by :func:`flexobs.estimators.design.design_gains` (from the model and the
 sensor description only, no run; not run on exact readings, where there is nothing to design
-against), for the exponential step (:data:`~flexobs.estimators.catalogue.AUTO_METHOD`) and run
+against), for the exponential step (:data:`flexobs.estimators.catalogue.AUTO_METHOD`) and run
 with it. ``finite-difference``, ``high-gain``, ``ekf``: the baselines of
 :mod:`flexobs.estimators.baselines` and :mod:`flexobs.estimators.ekf`. Every estimator starts
 from the first measurement (positions measured, velocities zero); the errors are measured after
@@ -59,14 +59,14 @@ Honest tuning
 -------------
 Each baseline's parameters are chosen by a grid search (:data:`DEFAULT_GRIDS`,
 :func:`tune_estimator`) minimising the link- plus motor-velocity RMS error on a TUNING run: the
-same case with the reference amplitude scaled by :data:`TUNING_AMPLITUDE` = 0.8 and the sensor
+same case with the reference amplitude scaled by ``TUNING_AMPLITUDE`` = 0.8 and the sensor
 noise drawn with seed ``seed + 1``; the chosen values are then evaluated on the evaluation run
 (amplitude 1, seed ``seed``), which the search never sees. Finite differences: the cutoff of the
 link and of the motor low-pass [Hz] (no filter is a grid point). High-gain observer: the link
 and motor bandwidths [rad/s]. The link and motor channels of these two are independent, so the
 best cutoff (bandwidth) of each channel, found on one 1-D grid, is the minimum of the sum over
 the whole 2-D grid. EKF: the measurement noise is the sensors' equivalent noise,
-sqrt(step² / 12 + noise²) per encoder (floored at :data:`EKF_NOISE_FLOOR` for exact readings);
+sqrt(step² / 12 + noise²) per encoder (floored at ``EKF_NOISE_FLOOR`` for exact readings);
 the process noise is searched on a 2-D grid of spectral densities [(rad/s²)²·s] on the link
 accelerations (``acceleration_noise``) and on the motor accelerations (``torque_noise`` =
 that density times B3²). A chosen value at the edge of its grid is marked "(grid edge)" in

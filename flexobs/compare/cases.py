@@ -56,12 +56,12 @@ class PlantPerturbation:
     Parameters
     ----------
     stiffness : float
-        Relative change of K (every entry).
+        Relative change of K (every entry) [-].
     rotor_inertia : float
-        Relative change of B3.
+        Relative change of B3 [-].
     link_inertia : float
         Relative change of the mass, first moment and rotational inertia of every link body
-        (its centre of mass stays where it is).
+        (its centre of mass stays where it is) [-].
     """
 
     stiffness: float = 0.10
@@ -146,7 +146,7 @@ class ComparisonCase:
     x0 : numpy.ndarray, shape (4, n)
         Absolute initial state (q1, q1', q2, q2') [rad, rad/s, rad, rad/s].
     gear_ratios : dict of str to float
-        Motor-shaft revolutions per revolution of q2, per joint.
+        Motor-shaft revolutions per revolution of q2, per joint [-].
     """
 
     name: str
@@ -158,12 +158,24 @@ class ComparisonCase:
     gear_ratios: dict
 
     def controller(self, reference) -> TrackingController:
-        """The example's tracking controller (nominal model) for ``reference``."""
+        """The example's tracking controller (nominal model) for ``reference``.
+
+        Parameters
+        ----------
+        reference : Reference
+            The link reference qd(t).
+        """
         return TrackingController(self.robot, reference)
 
 
 def comparison_case(name: str) -> ComparisonCase:
-    """The case ``name`` of :data:`CASES` (module docstring)."""
+    """The case ``name`` of :data:`CASES` (module docstring).
+
+    Parameters
+    ----------
+    name : str
+        "pendulum" or "puma560".
+    """
     from ..paper.examples import example1_setup, example2_setup
 
     if name == "pendulum":
@@ -235,8 +247,17 @@ def _setting_description(name: str) -> str:
 def through_sensors(run: SensorRun, sensors: Sensors, seed: int) -> SensorRun:
     """The same true run read through other ``sensors`` with noise ``seed``.
 
-    The readings are those :func:`~flexobs.simulation.sampled.record` makes with these sensors
+    The readings are those :func:`flexobs.simulation.sampled.record` makes with these sensors
     and seed (the controller sees the true state, so the trajectory does not change).
+
+    Parameters
+    ----------
+    run : SensorRun
+        The recorded run.
+    sensors : Sensors
+        The other sensors.
+    seed : int
+        Seed of their noise.
     """
     robot = run.robot
     y1, y2, u_measured = sensors.measure(

@@ -35,13 +35,14 @@ class ComparisonRow:
     link_rms_per_joint, motor_rms_per_joint : list of float
         Per joint [rad/s].
     us_per_sample : float
-        Median µs per ``update`` call.
+        Median time per ``update`` call [µs].
     aba_us : float
-        µs of one bare ``pin.aba`` call on the case's robot, timed just before the estimator.
+        Time of one bare ``pin.aba`` call on the case's robot, timed just before the estimator
+        [µs].
     diverged : str or None
         The error message when the estimator diverged.
     tuning : dict or None
-        :meth:`Tuning.describe` of its grid search.
+        :meth:`flexobs.compare.Tuning.describe` of its grid search.
     estimate_file : str or None
         Its estimate CSV, relative to the output folder.
     """
@@ -69,6 +70,7 @@ class ComparisonRow:
         return self.us_per_sample / self.aba_us
 
     def describe(self) -> dict:
+        """A JSON-serialisable description, with ``aba_ratio``."""
         values = dataclasses.asdict(self)
         values["aba_ratio"] = self.aba_ratio
         return _jsonable(values)
@@ -90,7 +92,8 @@ class Comparison:
     cases : dict
         Per case: title, robot, gear ratios, reference amplitudes, ``aba_us``, recording times.
     settings : dict
-        Per setting: description, sensors (:meth:`Sensors.describe` per case) and plant error.
+        Per setting: description, sensors (:meth:`flexobs.Sensors.describe` per case) and
+        plant error.
     options : dict
         duration, skip, seed, tune, grids, estimators, timing passes.
     environment : dict
@@ -169,7 +172,13 @@ class Comparison:
         return out.getvalue()
 
     def save(self, folder) -> dict:
-        """Write comparison.md, .csv, .json and .png into ``folder``; returns their paths."""
+        """Write comparison.md, .csv, .json and .png into ``folder``; returns their paths.
+
+        Parameters
+        ----------
+        folder : str or path-like
+            The output folder.
+        """
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         paths = {
@@ -185,7 +194,13 @@ class Comparison:
         return paths
 
     def plot(self, path) -> Path:
-        """Grouped bars of link- and motor-velocity RMS error, one panel per case, log scale."""
+        """Grouped bars of link- and motor-velocity RMS error, one panel per case, log scale.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The image file to write.
+        """
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 

@@ -43,7 +43,7 @@ from .tuning import (
 
 __all__ = ["run_comparison", "COMPARED", "DESIGNED"]
 
-#: The observer with gains designed for each setting's sensors (:func:`~flexobs.design_gains`).
+#: The observer with gains designed for each setting's sensors (:func:`flexobs.design_gains`).
 DESIGNED = "observer-designed"
 #: What the comparison can run: every estimator, and the observer with designed gains.
 COMPARED = (ESTIMATORS[0], DESIGNED, *ESTIMATORS[1:])
@@ -106,9 +106,9 @@ def run_comparison(
     Parameters
     ----------
     cases : sequence of str
-        From :data:`CASES`.
+        From :data:`flexobs.compare.CASES`.
     settings : sequence of str, optional
-        From :data:`SETTINGS`; all by default.
+        From :data:`flexobs.compare.SETTINGS`; all by default.
     duration : float
         Span of each run [s].
     skip : float
@@ -123,16 +123,17 @@ def run_comparison(
     progress : bool
         A line on stderr per case and setting.
     estimators : sequence of str
-        From :data:`~flexobs.estimators.catalogue.ESTIMATORS`.
+        From :data:`flexobs.estimators.catalogue.ESTIMATORS`.
     grids : dict, optional
-        Tuning grids per estimator, replacing those of :data:`DEFAULT_GRIDS` it names.
+        Tuning grids per estimator, replacing those of :data:`flexobs.compare.DEFAULT_GRIDS` it
+        names.
     observer_gains : str or ObserverGains, optional
-        Gains of the ``observer`` rows: a preset of :data:`~flexobs.estimators.GAIN_PRESETS`
+        Gains of the ``observer`` rows: a preset of :data:`flexobs.estimators.GAIN_PRESETS`
         (``"auto"``: designed for each setting's sensors, like ``observer-designed``) or
-        gains; by default the robot's (:func:`~flexobs.estimators.default_gains`).
+        gains; by default the robot's (:func:`flexobs.estimators.default_gains`).
     timing_passes : int
-        Timed passes per estimator (>= 1): the evaluation pass and ``timing_passes - 1`` more
-        over the run's first 1000 samples; the cost is their median.
+        Timed passes per estimator (>= 1) [count]: the evaluation pass and
+        ``timing_passes - 1`` more over the run's first 1000 samples; the cost is their median.
 
     Returns
     -------

@@ -46,7 +46,7 @@ class Tuning:
     ----------
     estimator : str
     options : dict
-        The chosen options (passed to :func:`~flexobs.estimators.catalogue.make_estimator`).
+        The chosen options (passed to :func:`flexobs.estimators.catalogue.make_estimator`).
     parameter : str
         The chosen values, in words with units.
     scores : list of dict
@@ -60,6 +60,7 @@ class Tuning:
     scores: list = field(default_factory=list)
 
     def describe(self) -> dict:
+        """A JSON-serialisable description."""
         return {"estimator": self.estimator, "options": _jsonable(self.options),
                 "parameter": self.parameter, "scores": _jsonable(self.scores)}  # fmt: skip
 
@@ -68,7 +69,16 @@ def estimator_options(name: str, robot: ElasticRobot, sensors: Sensors) -> dict:
     """Options every run of ``name`` takes from the sensors: the EKF's measurement noise.
 
     The EKF's ``link_noise`` and ``motor_noise`` [rad]: the sensors' equivalent noise, as
-    :func:`~flexobs.estimators.catalogue.ekf_noise_options` gives it.
+    :func:`flexobs.estimators.catalogue.ekf_noise_options` gives it.
+
+    Parameters
+    ----------
+    name : str
+        The estimator's name.
+    robot : ElasticRobot
+        The robot.
+    sensors : Sensors
+        The sensors the readings come from.
     """
     return ekf_noise_options(robot, sensors) if name == "ekf" else {}
 
