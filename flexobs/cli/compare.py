@@ -25,7 +25,13 @@ __all__ = ["add_compare_parser"]
 
 
 def add_compare_parser(subparsers) -> argparse.ArgumentParser:
-    """Register the ``compare`` subcommand."""
+    """Register the ``compare`` subcommand.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``flexobs`` command's subcommands.
+    """
     parser = subparsers.add_parser(
         "compare",
         help="compare the observer with finite differences, a high-gain observer and an EKF",

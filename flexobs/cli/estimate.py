@@ -36,7 +36,13 @@ ESTIMATOR_OPTIONS = {
 
 
 def add_estimate_parser(subparsers) -> argparse.ArgumentParser:
-    """Register the ``estimate`` subcommand."""
+    """Register the ``estimate`` subcommand.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``flexobs`` command's subcommands.
+    """
     parser = subparsers.add_parser(
         "estimate",
         help="estimate link and motor velocities from a recorded log (CSV or ROS 2 bag)",

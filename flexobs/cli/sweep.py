@@ -42,7 +42,13 @@ __all__ = ["add_sweep_parser"]
 
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
-    """Register the ``sweep`` subcommand."""
+    """Register the ``sweep`` subcommand.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``flexobs`` command's subcommands.
+    """
     from ..estimators.catalogue import GAIN_PRESETS
     from ..sweep.plan import DEFAULT_AMPLITUDE, SWEEP_ROBOTS
 

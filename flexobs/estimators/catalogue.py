@@ -2,21 +2,21 @@
 
 ``make_estimator(name, robot, ...)`` builds any of
 
-- ``"observer"``: observer (10) of the paper, sampled (:class:`~.discrete.StreamingObserver`);
+- ``"observer"``: observer (10) of the paper, sampled (:class:`.discrete.StreamingObserver`);
 - ``"finite-difference"``: backward differences through a first-order low-pass
-  (:class:`~.baselines.FiniteDifference`);
+  (:class:`.baselines.FiniteDifference`);
 - ``"high-gain"``: a model-free linear high-gain observer per encoder
-  (:class:`~.baselines.HighGainObserver`);
+  (:class:`.baselines.HighGainObserver`);
 - ``"ekf"``: an extended Kalman filter on the full elastic-joint model
-  (:class:`~.ekf.ExtendedKalmanFilter`).
+  (:class:`.ekf.ExtendedKalmanFilter`).
 
-Observer gains: a preset name or :class:`~flexobs.ObserverGains`. The presets are ``paper``
+Observer gains: a preset name or :class:`flexobs.ObserverGains`. The presets are ``paper``
 (the paper's choice (25): k1 = 100, k2 = 10, P1 = P3 = P4 = H11 = H32 = I, H31 = 0),
 ``example1`` (Example 1 with P1 = H21 = 1) and ``example2-case1`` ... ``example2-case3``
 (Example 2, ``example2`` = case 1), and ``auto``: gains designed for the sensors
-(:func:`~.design.design_gains`, which needs ``sensors=``), designed for the exponential step
+(:func:`.design.design_gains`, which needs ``sensors=``), designed for the exponential step
 (:data:`AUTO_METHOD`) unless ``method="ab2"`` is asked for; the observer then runs the step the
-gains were designed for (also when ``gains=`` is a :class:`~.design.GainDesign`). The default
+gains were designed for (also when ``gains=`` is a :class:`.design.GainDesign`). The default
 for each robot is :func:`default_gains`: the bundled elastic pendulum takes ``example1``, the
 bundled PUMA 560 ``example2-case1``, every other robot ``paper``.
 
@@ -62,7 +62,7 @@ _ROBOT_DEFAULTS = {"elastic_pendulum": "example1", "puma560": "example2-case1"}
 
 
 def gains_preset(name: str) -> ObserverGains:
-    """The :class:`~flexobs.ObserverGains` of a preset (module docstring).
+    """The :class:`flexobs.ObserverGains` of a preset (module docstring).
 
     Parameters
     ----------
@@ -203,7 +203,7 @@ def ekf_noise_options(robot: ElasticRobot, sensors) -> dict:
     """The EKF's ``link_noise`` and ``motor_noise`` [rad or m] for readings from ``sensors``.
 
     The sensors' equivalent noise per encoder (quantization step / √12 and noise, in squares),
-    at least :data:`EKF_NOISE_FLOOR` so that exact readings still get a positive covariance.
+    at least ``EKF_NOISE_FLOOR`` so that exact readings still get a positive covariance.
 
     Parameters
     ----------

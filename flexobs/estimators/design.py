@@ -4,15 +4,15 @@
 (one entry per joint) that minimise the predicted steady-state velocity error of the sampled
 observer (:mod:`.noise`), subject to
 
-- conditions (17), which :class:`~.gains.ObserverGains` applies, and (22): positive diagonal
+- conditions (17), which :class:`.gains.ObserverGains` applies, and (22): positive diagonal
   P1, P3, P4 with positive H11 and H32 make Q1 = 2 P1 H11 and Q2 = 2 P3 H32 positive definite
   (H31 may take either sign), checked again by the gains' own validation;
 - a slowest decay rate of the discretised error dynamics of at least ``rate`` [1/s];
 - stability of the AB2-sampled observer at the sample period with a margin: every eigenvalue of
   the error map inside the unit circle at ``period_margin`` times the period, and
-  :func:`~.discrete.max_sample_period` of the result at least the period.
+  :func:`.discrete.max_sample_period` of the result at least the period.
 
-For the exponential step (``method="exponential"``, :class:`~.discrete.StreamingObserver`)
+For the exponential step (``method="exponential"``, :class:`.discrete.StreamingObserver`)
 the sampled error dynamics are e^{hA}: stable whenever the continuous ones are, at any period,
 with the continuous rate. The period constraint is replaced by one against aliasing: no error
 mode may oscillate faster than the Nyquist rate (|Im λ| h < π, per joint in the search and on
@@ -27,7 +27,7 @@ scaling and squaring).
 
 The objective is the sum over joints of (link RMS / paper link RMS)² + (motor RMS / paper motor
 RMS)², each joint's RMS normalised by what the robot's default gains
-(:func:`~.catalogue.default_gains`) give on that joint, so that every joint and both velocities
+(:func:`.catalogue.default_gains`) give on that joint, so that every joint and both velocities
 weigh alike whatever their scale.
 
 How it searches (what is approximate). At rest the Jacobian of (10) couples the joints only
@@ -47,8 +47,8 @@ random perturbations around the best, per joint; k1 and k2 on a 4 x 4 log grid f
 1000 1/s, then halved and doubled around the best pair, so k1, k2 >= 0.5 1/s (the floor is a
 choice: k1 sets Theorem 1's region of attraction (21), and the noise alone would drive it
 down). The result is then checked on the full robot: its prediction
-(:func:`~.noise.predict_error`, all joints coupled, the default configurations), its slowest
-rate and :func:`~.discrete.max_sample_period`; if the coupled robot misses the rate or the
+(:func:`.noise.predict_error`, all joints coupled, the default configurations), its slowest
+rate and :func:`.discrete.max_sample_period`; if the coupled robot misses the rate or the
 period, the search is repeated with a larger margin. Quantization is modelled as white noise
 (:mod:`.noise`); on slow motions the prediction is pessimistic.
 """
@@ -75,7 +75,7 @@ from .observer import Observer
 
 __all__ = ["GainDesign", "design_gains", "DESIGN_METHODS"]
 
-#: Steps of :class:`~.discrete.StreamingObserver` that gains can be designed for.
+#: Steps of :class:`.discrete.StreamingObserver` that gains can be designed for.
 DESIGN_METHODS = ("ab2", "exponential")
 
 #: The covariance sum runs to 2^d samples with 2^d h rate >= this (d doublings): the modes'
@@ -98,7 +98,7 @@ class GainDesign:
     gains : ObserverGains
         The designed gains (k1, k2 scalars; P1, P3, P4, H11, H31, H32 vectors of shape (n,)).
     paper : NoisePrediction or None
-        The prediction with the robot's default gains (:func:`~.catalogue.default_gains`);
+        The prediction with the robot's default gains (:func:`.catalogue.default_gains`);
         None if those are unstable at the sample period (then no steady state exists).
     designed : NoisePrediction
         The prediction with the designed gains.
@@ -115,7 +115,7 @@ class GainDesign:
     seconds : float
         Wall time of the design [s].
     method : str
-        The step of :class:`~.discrete.StreamingObserver` the gains are designed for (and
+        The step of :class:`.discrete.StreamingObserver` the gains are designed for (and
         ``paper`` and ``designed`` predicted for): an estimator built from the design uses it.
     """
 
@@ -564,14 +564,15 @@ def design_gains(
     robot : ElasticRobot
         The robot, n joints.
     sensors : Sensors
-        Quantization and noise of the encoders and the torque (:meth:`Sensors.equivalent_noise`).
+        Quantization and noise of the encoders and the torque
+        (:meth:`flexobs.Sensors.equivalent_noise`).
     sample_period : float, optional
         h [s]; by default 1 / ``sensors.sample_rate``.
     rate : float
         Required slowest decay rate of the discretised error dynamics [1/s].
     configurations : array_like, shape (m, n), optional
         Configurations [rad or m] to linearise at; default the zero configuration and 16 drawn
-        over the joint range (seeded by ``seed``), as :func:`~.noise.predict_error`.
+        over the joint range (seeded by ``seed``), as :func:`.noise.predict_error`.
     seed : int
         Seed of the random search and the default configurations.
     budget : int
@@ -582,7 +583,7 @@ def design_gains(
     progress : bool
         Print one line per stage.
     method : {"ab2", "exponential"}
-        The step of :class:`~.discrete.StreamingObserver` the gains are designed for. With
+        The step of :class:`.discrete.StreamingObserver` the gains are designed for. With
         ``"exponential"`` the sampled error dynamics are stable whenever the continuous ones
         are, so there is no period constraint and ``period_margin`` is unused: the poles may
         lie far beyond 1 / h (P1 up to K and beyond), limited by the sampled noise response

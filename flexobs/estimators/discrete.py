@@ -10,7 +10,7 @@ Adams-Bashforth step (the default, ``method="ab2"``),
 where g_k is the right-hand side of (10) at (t_k, ξ_k, y1(t_k), y2(t_k)) without the torque,
 B_u ū is the torque's term B3⁻¹ ū of (10.4) (ū = u_k, held; or (u_k + u_{k+1}) / 2 with
 ``torque_hold="first-order"``), and h_k = t_{k+1} - t_k may vary. One evaluation of (10) per
-sample: one matrix product and one ABA call. The first step after :meth:`reset` is an Euler
+sample: one matrix product and one ABA call. The first step after ``reset`` is an Euler
 step. The estimate at t_{k+1} is then (9) with the new samples:
 x̂2 = ξ2 + k1 (y1(t_{k+1}) - qd - ξ1), x̂4 = ξ4 + k2 (y2(t_{k+1}) - ξ3).
 
@@ -34,7 +34,7 @@ speed. Over [t_k, t_{k+1}] (10) is replaced by its linearisation in ξ at ξ_k,
     ξ' ≈ g_k + J_k (ξ - ξ_k) + (s / h) Δg_k,    s = t - t_k in [0, h],
 
 with g_k the right-hand side of (10) at (t_k, ξ_k, y_k, u_k), J_k = ∂g/∂ξ there
-(:meth:`~.observer.Observer.derivative_jacobian`) and Δg_k = g(t_{k+1}, ξ_k, y_{k+1}, u_{k+1})
+(:meth:`.observer.Observer.derivative_jacobian`) and Δg_k = g(t_{k+1}, ξ_k, y_{k+1}, u_{k+1})
 - g_k the change of the right-hand side from the new samples: the measurements follow the same
 first-order hold between y_k and y_{k+1} that the AB2 step assumes (so, again, no feedthrough
 bias: exact on a ramp), and the torque is held (u_{k+1} -> u_k in Δg) or linear
@@ -152,7 +152,7 @@ class StreamingObserver(StreamingEstimator):
         torque_hold: str = "zero-order",
         max_period: float | None = None,
     ) -> StreamingObserver:
-        """The streaming form of an existing :class:`~flexobs.Observer` (its robot, gains, qd).
+        """The streaming form of an existing :class:`flexobs.Observer` (its robot, gains, qd).
 
         Parameters
         ----------

@@ -1,6 +1,6 @@
 """The estimation error that given sensors cause: observer (10) sampled, linearised, steady.
 
-Measurement errors enter the sampled observer (:class:`~.discrete.StreamingObserver`, AB2 step)
+Measurement errors enter the sampled observer (:class:`.discrete.StreamingObserver`, AB2 step)
 linearly once it has converged: around a configuration q at rest (the springs holding the links
 against gravity), with J = ∂g/∂ξ, B_y = ∂g/∂y
 and B_u = ∂ξ'/∂u the Jacobians of (10) (the ABA derivatives are Pinocchio's), the step
@@ -18,7 +18,7 @@ C s_k + D w_k, with C = (E_ξ, 0) and D = (E_y, 0) restricted to the rows of x̂
 
 Each reading error is modelled as white noise: the encoder's quantization as a uniform error of
 one count (variance step²/12) plus its Gaussian noise, and the torque's noise
-(:meth:`~flexobs.Sensors.equivalent_noise`). The steady-state covariance solves the discrete
+(:meth:`flexobs.Sensors.equivalent_noise`). The steady-state covariance solves the discrete
 Lyapunov equation P = Φ P Φᵀ + Γ W Γᵀ (summed by doubling), and the predicted covariance of
 the velocity errors is C P Cᵀ + D W Dᵀ (w_k is independent of s_k). Over several
 configurations, the RMS is taken over them (the mean of the variances).
@@ -172,7 +172,7 @@ def error_dynamics(observer: Observer, q, sample_period: float, method: str = "a
     sample_period : float
         h [s].
     method : {"ab2", "exponential"}
-        The step of :class:`~.discrete.StreamingObserver` whose errors are written out.
+        The step of :class:`.discrete.StreamingObserver` whose errors are written out.
 
     Returns
     -------
@@ -241,7 +241,7 @@ def predict_error(
     seed : int
         Their seed.
     method : {"ab2", "exponential"}
-        The step of :class:`~.discrete.StreamingObserver` to predict for.
+        The step of :class:`.discrete.StreamingObserver` to predict for.
 
     Returns
     -------

@@ -37,17 +37,18 @@ class EstimationRun:
     out : pathlib.Path or None
         The estimate CSV written (None when not asked).
     samples : int
-        Samples estimated.
+        Samples estimated [count].
     t_first, t_last : float
         Times of the first and last sample [s].
     wall_time : float
         Wall-clock time of reading, estimating and writing [s].
     estimator : dict
-        The estimator's :meth:`~StreamingEstimator.describe`.
+        The estimator's :meth:`flexobs.StreamingEstimator.describe`.
     t : numpy.ndarray or None, shape (N,)
         Sample times [s], when ``keep=True``.
     x : numpy.ndarray or None, shape (N, 4, n)
-        Estimates (q̂1, q̂1', q̂2, q̂2') at each sample, when ``keep=True``.
+        Estimates (q̂1, q̂1', q̂2, q̂2') at each sample [rad, rad/s, rad, rad/s], when
+        ``keep=True``.
     """
 
     log: Path
@@ -91,13 +92,14 @@ def estimate_log(
     joint_types : sequence of {"revolute", "prismatic"}, optional
         For the reader's degrees check; by default all revolute.
     x_hat0 : array_like, shape (4, n), optional
-        Initial estimate; by default the first sample's positions and zero velocities.
+        Initial estimate (q̂1, q̂1', q̂2, q̂2') [rad, rad/s, rad, rad/s]; by default the first
+        sample's positions and zero velocities.
     keep : bool
         Also return all estimates in memory (``EstimationRun.t`` and ``.x``).
     progress : bool or None
         Show a progress bar (on stderr); None (default) shows one on an interactive terminal.
     chunk_size : int
-        Samples per block read and written.
+        Samples per block read and written [count].
     **log_options
         ``link_topic`` and ``motor_topic`` for a ROS 2 bag.
 
