@@ -91,10 +91,10 @@ class BoundEstimate:
     method : str
         How it was obtained, one sentence.
     samples : int
-        Number of configurations evaluated (0 when exact).
+        Number of configurations evaluated (0 when exact) [count].
     extreme : float
         The extreme found (samples plus local search) before the safety margin; equals
-        ``value`` when exact.
+        ``value`` when exact [kg·m²].
     at : tuple of float
         The configuration q1 where ``extreme`` was found [rad or m], shape (n,).
     """
@@ -154,7 +154,13 @@ class SampleSet:
         return int(self.q.shape[0])
 
     def subset(self, keep: np.ndarray) -> SampleSet:
-        """The samples selected by ``keep`` (a boolean mask or indices), without recomputing."""
+        """The samples selected by ``keep`` (a boolean mask or indices), without recomputing.
+
+        Parameters
+        ----------
+        keep : numpy.ndarray, shape (S,) of bool, or of int
+            A mask over the samples, or their indices [index].
+        """
         chosen = object.__new__(SampleSet)
         for name in ("q", "B1", "D", "eigenvalues", "D_eigenbasis"):
             object.__setattr__(chosen, name, getattr(self, name)[keep])
@@ -170,7 +176,8 @@ class RobotBounds:
     robot_name : str
         The robot's name.
     rigid_fingerprint : str
-        :meth:`ElasticRobot.rigid_fingerprint` of the robot (the bounds depend on the links only).
+        :meth:`flexobs.ElasticRobot.rigid_fingerprint` of the robot (the bounds depend on the
+        links only).
     joint_names : tuple of str
         Joints, in the order of q1.
     lower, upper : numpy.ndarray, shape (n,)
@@ -184,9 +191,9 @@ class RobotBounds:
     exact : bool
         Whether all three are exact (structure) rather than estimated (sampling).
     samples : int
-        Number of configurations evaluated (0 when exact).
+        Number of configurations evaluated (0 when exact) [count].
     safety_margin : float
-        Relative widening of the sampled extremes (module docstring).
+        Relative widening of the sampled extremes (module docstring) [-].
     seconds : float
         Time taken to compute the bounds [s].
     details : dict of str to BoundEstimate
@@ -236,7 +243,15 @@ class RobotBounds:
 
 # ---------------------------------------------------------------------------------- C1 in v
 def coriolis_slices(robot: ElasticRobot, q1) -> np.ndarray:
-    """C1(q1, e_j) for each unit vector e_j, shape (n, n, n) [kg·m²]; C1(q1, v) = Σ_j v_j C_j."""
+    """C1(q1, e_j) for each unit vector e_j, shape (n, n, n) [kg·m²]; C1(q1, v) = Σ_j v_j C_j.
+
+    Parameters
+    ----------
+    robot : ElasticRobot
+        The robot.
+    q1 : array_like, shape (n,)
+        Link positions [rad].
+    """
     return np.stack([robot.C1(q1, e) for e in np.eye(robot.nv)])
 
 
@@ -246,7 +261,7 @@ def coriolis_gain(slices: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     slices : numpy.ndarray, shape (..., n, n, n)
-        Matrices C_j (index -3), for instance :func:`coriolis_slices`.
+        Matrices C_j (index -3), for instance :func:`coriolis_slices` [kg·m²].
 
     Returns
     -------
@@ -263,6 +278,11 @@ def coriolis_gain(slices: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------------- ranges
 def joint_box(robot: ElasticRobot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The range each coordinate is sampled over, and which coordinates are sampled.
+
+    Parameters
+    ----------
+    robot : ElasticRobot
+        The robot.
 
     Returns
     -------
@@ -502,7 +522,20 @@ def local_minimum(
 ) -> tuple[float, np.ndarray]:
     """Smallest ``function`` found by bounded Powell searches over the sampled coordinates.
 
-    ``tolerance`` is Powell's relative ``ftol``; ``evaluations`` caps each search.
+    Parameters
+    ----------
+    function : callable
+        q1 (n,) -> a number, the quantity to minimise.
+    starts : numpy.ndarray, shape (m, n)
+        Configurations to start the searches from [rad or m].
+    lower, upper : numpy.ndarray, shape (n,)
+        The search box [rad or m].
+    sampled : numpy.ndarray of bool, shape (n,)
+        Which coordinates are searched (the others stay at their start).
+    tolerance : float
+        Powell's relative ``ftol`` [-].
+    evaluations : int
+        Most function evaluations per search [count].
     """
     free = np.flatnonzero(sampled)
     best_value, best_q = math.inf, None

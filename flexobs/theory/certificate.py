@@ -3,7 +3,7 @@ guarantee from the same Lyapunov function V0 of (13).
 
 Both certificates
 -----------------
-With (17) (true by construction of :class:`~flexobs.ObserverGains`) and (22) (Q1 = H11ᵀP1 +
+With (17) (true by construction of :class:`flexobs.ObserverGains`) and (22) (Q1 = H11ᵀP1 +
 P1H11, Q2 = H32ᵀP3 + P3H32 positive definite, checked here), V0 obeys (23),
 γ1 ‖w̃‖² <= V0 <= γ2 ‖w̃‖², with
 
@@ -56,7 +56,7 @@ since ‖v‖ <= ‖q1'‖ + ‖x̃2‖. Let A(q) = k1 B1(q) - β0 I (positive d
 and N(q, v) = A^{-1/2} ½ B1'(q, v) A^{-1/2}, linear in v. Then (*) is I + N(q, v) ⪰ 0, which
 holds for every ‖v‖ <= ρ*(q) = 1 / max_{‖u‖=1} ‖N(q, u)‖ (and, since ±u both occur, for no
 larger ball): ρ*(q) is the exact speed limit of this V0 at q. It is computed with the rigorous
-bound in u of :func:`~flexobs.theory.bounds.coriolis_gain` applied to N_j = N(q, e_j),
+bound in u of :func:`flexobs.theory.bounds.coriolis_gain` applied to N_j = N(q, e_j),
 s(q) >= max_u ‖N(q, u)‖, so ρ(q) = 1 / s(q) <= ρ*(q), and
 
     α2 = min_q ρ(q) / (1 + margin) - α1,
@@ -140,8 +140,8 @@ class Certificate:
     rate : float
         Guaranteed exponential rate of ‖w̃‖, γ3 / (2 γ2) [1/s].
     radius : float
-        Largest ‖w̃(0)‖ guaranteed to converge (mixed units of ‖w̃‖: rad and rad/s); math.inf
-        when unbounded, 0 when no region exists.
+        Largest ‖w̃(0)‖ guaranteed to converge [rad, rad/s] (the mixed units of ‖w̃‖);
+        math.inf when unbounded, 0 when no region exists.
     holds : bool
         Whether the conditions of Theorem 1 are met (a region exists, (22) holds, and a given
         trajectory stays within α1 and the joint range).
@@ -390,7 +390,7 @@ def certify(
         A plant run: the certificate holds only if ‖q1'(t)‖ <= α1 and q1(t) stays in the
         joint range of the bounds along it.
     bounds : RobotBounds, optional
-        Bounds (3), (4); by default :func:`~flexobs.theory.robot_bounds` (cached).
+        Bounds (3), (4); by default :func:`flexobs.theory.robot_bounds` (cached).
     k1 : float, optional
         Replaces ``gains.k1`` [1/s].
     alpha2 : float, optional

@@ -38,7 +38,7 @@ def plot_lyapunov(trace: LyapunovTrace, path: str | Path | None = None):
     Parameters
     ----------
     trace : LyapunovTrace
-        From :func:`~flexobs.theory.lyapunov_trace`.
+        From :func:`flexobs.theory.lyapunov_trace`.
     path : str or pathlib.Path, optional
         Where to save the figure (format from the suffix); its folder is made if needed.
 

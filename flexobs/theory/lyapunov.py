@@ -38,9 +38,9 @@ class LyapunovTrace:
     V0_dot : numpy.ndarray, shape (m,)
         V0' of (18), same units per [s].
     bound : numpy.ndarray, shape (m,)
-        -γ3 ‖w̃‖², the bound (24) on V0' inside region (20).
+        -γ3 ‖w̃‖², the bound (24) on V0' inside region (20) [units of V0 per s].
     w_norm : numpy.ndarray, shape (m,)
-        ‖w̃‖, the observer error (mixed units: rad and rad/s).
+        ‖w̃‖, the observer error [rad, rad/s] (mixed units).
     inside_region : numpy.ndarray of bool, shape (m,)
         Whether the sample lies in region (20) of ``certificate``.
     certificate : Certificate
@@ -66,6 +66,11 @@ class LyapunovTrace:
 
 def gains_of(result: SimulationResult) -> ObserverGains:
     """The observer gains recorded in a result's settings (``settings["observer"]["gains"]``).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The simulation.
 
     Raises
     ------
@@ -96,7 +101,7 @@ def lyapunov_trace(
     gains : ObserverGains, optional
         The observer's gains; by default those recorded in ``result.settings``.
     certificate : Certificate, optional
-        Gives γ3, α1, α2; by default :func:`~flexobs.theory.certify` (paper bound) with α1
+        Gives γ3, α1, α2; by default :func:`flexobs.theory.certify` (paper bound) with α1
         from the result's measured link speed.
     robot : ElasticRobot, optional
         The robot; by default rebuilt from ``result.robot``.
