@@ -9,19 +9,19 @@ integrates
 
     δ' = ξ'(t, x(t) + δ) - x'(t)
 
-with ξ' from :meth:`Observer.derivative_unchecked` (the observer's own code) and x' from the
+with ξ' from :meth:`flexobs.Observer.derivative_unchecked` (the observer's own code) and x' from the
 plant (1). Mathematically this is the observer (10) itself; numerically the plant's elastic
 oscillations, which ξ has to follow, cancel between the two terms, and the solver's steps are
 set by the estimation error alone. On the PUMA 560 (case 1 gains, 2 s, rtol 1e-8) this took
 1.9k evaluations per run against 22k for ξ itself, with the same ‖w̃‖ to 8 digits.
 
-The error is w̃ = x - x̂ with x̂ from (9) (:meth:`Observer.estimate_many`), and the start is
-x̂(0) = x(0) - w̃(0), passed to :meth:`Observer.initial_state` as an absolute estimate.
+The error is w̃ = x - x̂ with x̂ from (9) (:meth:`flexobs.Observer.estimate_many`), and the start is
+x̂(0) = x(0) - w̃(0), passed to :meth:`flexobs.Observer.initial_state` as an absolute estimate.
 
 Method
 ------
 LSODA (Adams while non-stiff, BDF with the analytical Jacobian
-:meth:`Observer.derivative_jacobian` once stiff), rtol 1e-8, atol 1e-10 by default. Measured
+:meth:`flexobs.Observer.derivative_jacobian` once stiff), rtol 1e-8, atol 1e-10 by default. Measured
 on two shared cores (before the time-only terms were tabulated, which halved every time
 below), evaluations and time per run of 2 s, LSODA against DOP853 with its step capped at
 5 / ρ (the closed loop's rule): pendulum, k1 = 100, 1e3, 1e4: 0.5k, 0.3k, 0.3k evaluations
@@ -121,10 +121,10 @@ def example_setup(robot_name: str):
 def plan_setup(plan: SweepPlan):
     """Robot, gains, reference, controller and initial plant state of a plan.
 
-    An example's from :func:`example_setup`; a robot plan's are its own robot (a copy: the
+    An example's from ``example_setup``; a robot plan's are its own robot (a copy: the
     caller may use it in its own thread), gains and reference, the TrackingController, and the
     robot at rest at q1 = qd(0), its motors where the springs hold the links against gravity
-    (:meth:`ElasticRobot.rest_state`: q2 = q1 + K⁻¹ h(q1)), as ``flexobs simulate`` starts.
+    (:meth:`flexobs.ElasticRobot.rest_state`: q2 = q1 + K⁻¹ h(q1)), as ``flexobs simulate`` starts.
 
     Parameters
     ----------
@@ -198,11 +198,23 @@ class SweepContext:
 
     # ------------------------------------------------------------------ per k1
     def gains_for(self, k1: float) -> ObserverGains:
-        """The example's gains with ``k1`` [1/s]."""
+        """The example's gains with ``k1`` [1/s].
+
+        Parameters
+        ----------
+        k1 : float
+            Link velocity gain of (9) [1/s].
+        """
         return dataclasses.replace(self.gains, k1=float(k1))
 
     def observer(self, k1: float) -> Observer:
-        """The observer for ``k1``, made once."""
+        """The observer for ``k1``, made once.
+
+        Parameters
+        ----------
+        k1 : float
+            Link velocity gain of (9) [1/s].
+        """
         if k1 not in self._observers:
             self._observers[k1] = Observer(self.robot, self.gains_for(k1), self.reference)
         return self._observers[k1]
@@ -219,7 +231,15 @@ class SweepContext:
 
     # ------------------------------------------------------------------ one run
     def initial_offset(self, observer: Observer, w0: np.ndarray) -> np.ndarray:
-        """δ(0) = ξ(0) - x(0) for the initial error w̃(0) = ``w0`` (4 n,)."""
+        """δ(0) = ξ(0) - x(0) for the initial error w̃(0) = ``w0`` (4 n,).
+
+        Parameters
+        ----------
+        observer : Observer
+            The observer of the run's k1.
+        w0 : numpy.ndarray, shape (4 n,)
+            Initial estimation error w̃(0) [rad, rad/s, rad, rad/s].
+        """
         n = self.n
         x = self.x_error[0]
         x_hat = (x - w0).reshape(4, n)
@@ -231,7 +251,17 @@ class SweepContext:
         return xi0 - x
 
     def errors(self, observer: Observer, offsets: np.ndarray, count: int) -> np.ndarray:
-        """w̃ = x - x̂ at the first ``count`` samples from δ there, shape (count, 4 n)."""
+        """w̃ = x - x̂ at the first ``count`` samples from δ there, shape (count, 4 n).
+
+        Parameters
+        ----------
+        observer : Observer
+            The observer of the run's k1.
+        offsets : numpy.ndarray, shape (count, 4 n)
+            δ = ξ - x at those samples [rad, rad/s, rad, rad/s].
+        count : int
+            Number of samples [count].
+        """
         n = self.n
         x = self.x_error[:count]
         xi = x + offsets
@@ -243,7 +273,15 @@ class SweepContext:
         return x - x_hat.reshape(count, 4 * n)
 
     def lyapunov(self, observer: Observer, errors: np.ndarray) -> np.ndarray:
-        """V0 of (13) at the first len(errors) samples, shape (count,)."""
+        """V0 of (13) at the first len(errors) samples, shape (count,) [J].
+
+        Parameters
+        ----------
+        observer : Observer
+            The observer of the run's k1.
+        errors : numpy.ndarray, shape (count, 4 n)
+            w̃ at those samples [rad, rad/s, rad, rad/s].
+        """
         n = self.n
         m = observer.matrices
         w = errors.reshape(len(errors), 4, n)
@@ -257,7 +295,13 @@ class SweepContext:
 
     def trajectory(self, index: int) -> tuple:
         """Integrate run ``index``: (observer, w̃ at the samples reached (count, 4 n), V0 there
-        (count,), solve_ivp status, message, evaluations)."""
+        (count,), solve_ivp status, message, evaluations).
+
+        Parameters
+        ----------
+        index : int
+            Run index in the plan [index].
+        """
         plan = self.plan
         n = self.n
         k1, radius, direction = plan.run(index)
@@ -331,7 +375,13 @@ class SweepContext:
         return observer, errors, v0, status_code, message, nfev
 
     def run(self, index: int) -> dict:
-        """Integrate run ``index`` of the plan and classify it; a JSON-serialisable record."""
+        """Integrate run ``index`` of the plan and classify it; a JSON-serialisable record.
+
+        Parameters
+        ----------
+        index : int
+            Run index in the plan [index].
+        """
         k1, radius, direction = self.plan.run(index)
         _, errors, v0, status_code, message, nfev = self.trajectory(index)
         record = {"run": int(index), "k1": float(k1), "radius": float(radius)}
@@ -420,6 +470,11 @@ def context_for(plan: SweepPlan) -> SweepContext:
     """A context of ``plan``, built once per process and kept.
 
     Not for concurrent use: tasks take their own with :func:`run_chunk`.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+        The sweep.
     """
     context = _checkout(plan)
     _checkin(context)
@@ -430,7 +485,7 @@ def slowest_rates(context: SweepContext) -> dict[float, float]:
     """Slowest decay rate λ of the observer's linear error dynamics at the start, per k1.
 
     λ = -max Re(eig J), J = ∂δ'/∂δ = ∂ξ'/∂ξ of (10) at t = 0 with no estimation error
-    (ξ = x(0)), the plant's state and input there (:meth:`Observer.derivative_jacobian`).
+    (ξ = x(0)), the plant's state and input there (:meth:`flexobs.Observer.derivative_jacobian`).
 
     Parameters
     ----------
@@ -456,7 +511,7 @@ def check_convergence_time(context: SweepContext) -> dict[float, float]:
     """Warn (:class:`SweepWarning`) when t_final is too short for "converged" (module docstring).
 
     Near the solution V0 falls like e^{-2 λ t}; the warning names the k1 values with
-    e^{-2 λ t_final} > converge_fraction / 3, λ from :func:`slowest_rates`.
+    e^{-2 λ t_final} > converge_fraction / 3, λ from ``slowest_rates``.
 
     Parameters
     ----------
@@ -465,7 +520,7 @@ def check_convergence_time(context: SweepContext) -> dict[float, float]:
     Returns
     -------
     dict of float to float
-        :func:`slowest_rates` of the context.
+        ``slowest_rates`` of the context.
     """
     plan = context.plan
     rates = slowest_rates(context)
@@ -517,7 +572,7 @@ def run_chunk(plan, indices: list[int]) -> list[dict]:
     plan : SweepPlan or dict
         The plan (it pickles as its description) or its description.
     indices : list of int
-        Run indices of the plan.
+        Run indices of the plan [index].
     """
     context = _checkout(_as_plan(plan))
     try:

@@ -2,8 +2,8 @@
 
 Each executor takes the plan and a list of chunks (lists of run indices) and yields the records
 of each chunk as it finishes, in completion order. A plan pickles as its description (the
-robot's source, not its pinocchio model, :meth:`SweepPlan.__reduce__`), and every worker
-rebuilds the plan's robot and context (:func:`~flexobs.sweep.engine.context_for`, the plant run
+robot's source, not its pinocchio model, ``SweepPlan.__reduce__``), and every worker
+rebuilds the plan's robot and context (:func:`flexobs.sweep.engine.context_for`, the plant run
 included) once and keeps it, so a task carries only the plan's description and its run
 indices. Records are the
 same whichever executor ran them: the computation is deterministic.
@@ -29,7 +29,15 @@ CONNECT_TIMEOUT = 5.0
 
 
 def run_in_process(plan: SweepPlan, chunks: list[list[int]]) -> Iterator[list[dict]]:
-    """Run the chunks one after the other in this process."""
+    """Run the chunks one after the other in this process.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+        The sweep.
+    chunks : list of list of int
+        Run indices, one list per task [index].
+    """
     for chunk in chunks:
         yield run_chunk(plan, chunk)
 
@@ -39,6 +47,15 @@ def run_local(plan: SweepPlan, chunks: list[list[int]], workers: int) -> Iterato
 
     On Linux the workers are forked after this process has built the plan's context, so that
     they inherit the plant run instead of repeating it.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+        The sweep.
+    chunks : list of list of int
+        Run indices, one list per task [index].
+    workers : int
+        Number of local processes [count].
     """
     if workers <= 1 or len(chunks) <= 1:
         yield from run_in_process(plan, chunks)
@@ -63,6 +80,13 @@ def run_local(plan: SweepPlan, chunks: list[list[int]], workers: int) -> Iterato
 
 def connect(address: str, timeout: float = CONNECT_TIMEOUT):
     """A ``dask.distributed.Client`` of the scheduler at ``address`` (``tcp://HOST:PORT``).
+
+    Parameters
+    ----------
+    address : str
+        The scheduler's address.
+    timeout : float
+        How long to wait for it [s].
 
     Raises
     ------
@@ -92,6 +116,15 @@ def run_dask(plan: SweepPlan, chunks: list[list[int]], client) -> Iterator[list[
 
     Every worker first builds the plan's context (``client.run``), so that no task waits for
     another's plant run.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+        The sweep.
+    chunks : list of list of int
+        Run indices, one list per task [index].
+    client : dask.distributed.Client
+        The cluster's client.
     """
     from dask.distributed import as_completed
 

@@ -23,13 +23,13 @@ def plot_sweep(summaries, path: str | Path | None = None, *, title: str | None =
     Parameters
     ----------
     summaries : list of K1Summary
-        One per k1, from :func:`~flexobs.sweep.summarise`.
+        One per k1, from :func:`flexobs.sweep.summarise`.
     path : str or pathlib.Path, optional
         Where to save the figure (PNG, PDF, SVG by suffix).
     title : str, optional
         Figure title.
     radii : sequence of float, optional
-        The radii the sweep tried: the vertical axis covers them.
+        The radii the sweep tried [rad, rad/s]: the vertical axis covers them.
 
     Returns
     -------

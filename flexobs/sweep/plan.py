@@ -3,7 +3,7 @@
 A :class:`SweepPlan` is a small frozen value: everything else (controller, plant run,
 observers) is rebuilt from it, in this process or on a cluster's worker, so that a plan is all
 a worker needs. The robot is either one of the paper's two examples by name (its robot, gains,
-reference and initial state, :data:`SWEEP_ROBOTS`) or any :class:`~flexobs.ElasticRobot` with
+reference and initial state, :data:`SWEEP_ROBOTS`) or any :class:`flexobs.ElasticRobot` with
 observer gains and a reference of one's own. A plan travels as its JSON description
 (:meth:`SweepPlan.describe`): a worker rebuilds the robot from it
 (:func:`flexobs.model.registry.robot_from_description`, checked against the recorded
@@ -63,7 +63,7 @@ def geometric_radii(smallest: float, largest: float, count: int) -> tuple[float,
     smallest, largest : float
         End points, 0 < smallest <= largest [mixed units of w̃: rad, rad/s].
     count : int
-        Number of radii, >= 1 (1 gives ``smallest`` alone).
+        Number of radii, >= 1 (1 gives ``smallest`` alone) [count].
 
     Returns
     -------
@@ -103,7 +103,7 @@ class SweepPlan:
         A name: the paper's example whose robot, gains, reference, tracking controller and
         initial state are used (see :data:`SWEEP_ROBOTS`). An ElasticRobot: that robot, with
         ``gains`` and ``reference``, the tracking controller, and the start at rest at qd(0),
-        the springs holding the links against gravity (:meth:`ElasticRobot.rest_state`). The
+        the springs holding the links against gravity (:meth:`flexobs.ElasticRobot.rest_state`). The
         controller is fed the true state either way.
     k1 : sequence of float
         Link velocity gains k1 to sweep [1/s]; the other gains are the example's (or
@@ -111,15 +111,16 @@ class SweepPlan:
     radii : sequence of float
         Sizes ‖w̃(0)‖ of the initial estimation error (Euclidean norm in R^{4 n}) [rad, rad/s].
     directions : int
-        Random unit directions per radius (the same for every radius and k1).
+        Random unit directions per radius (the same for every radius and k1) [count].
     seed : int
         Seed of the directions.
     t_final : float
         Span of every run [s].
     samples : int
-        Samples of each run kept for the classification, evenly spaced over [0, t_final].
+        Samples of each run kept for the classification, evenly spaced over [0, t_final]
+        [count].
     converge_fraction : float
-        A run converged when V0 of (13) has fallen below this fraction of V0(0) by t_final and
+        A run converged when V0 of (13) has fallen below this fraction [-] of V0(0) by t_final and
         stayed there (and is finite); see :mod:`flexobs.sweep.engine`.
     v0_floor : float
         Absolute floor of that test: V0 below it counts as converged whatever V0(0) [mixed].
@@ -127,13 +128,14 @@ class SweepPlan:
         A run stops as diverged when max|ξ - x| exceeds ``divergence_limit`` ×
         max(1, max|ξ(0) - x(0)|): relative to the start's size (in the units of ξ's
         components, rad and rad/s) once that is above 1, so that the limit means the same for
-        every radius; > 1.
+        every radius; > 1 [-].
     max_evaluations : int
-        Right-hand-side evaluations a run may take; a run that needs more stops as
+        Right-hand-side evaluations a run may take [count]; a run that needs more stops as
         ``failed``, its message saying so (a bound on the work per run, far above what
         a run takes: 0.3k-9k evaluations on the examples).
     rtol, atol : float
-        Integrator tolerances of the observer runs.
+        Integrator tolerances of the observer runs: relative [-] and absolute, in the units of
+        each component of ξ [rad, rad/s].
     gains : ObserverGains, optional
         With a robot only: the observer's gains, k1 replaced by each swept value; default
         :func:`flexobs.estimators.catalogue.default_gains` of the robot.
@@ -145,7 +147,7 @@ class SweepPlan:
     Notes
     -----
     Two plans are equal when their descriptions are; a robot plan's description holds the
-    robot's (:meth:`ElasticRobot.describe`, fingerprint included), the gains' and the
+    robot's (:meth:`flexobs.ElasticRobot.describe`, fingerprint included), the gains' and the
     reference's.
     """
 
@@ -296,7 +298,13 @@ class SweepPlan:
         return len(self.k1) * len(self.radii) * self.directions
 
     def run(self, index: int) -> tuple[float, float, int]:
-        """(k1 [1/s], radius, direction index) of run ``index``."""
+        """(k1 [1/s], radius, direction index) of run ``index``.
+
+        Parameters
+        ----------
+        index : int
+            Run index [index].
+        """
         if not 0 <= index < self.size:
             raise ArgumentError(f"run index must be in [0, {self.size}), got {index!r}")
         per_k1 = len(self.radii) * self.directions
@@ -305,13 +313,27 @@ class SweepPlan:
         return self.k1[i_k1], self.radii[i_radius], i_direction
 
     def direction_vectors(self, size: int) -> np.ndarray:
-        """The unit directions of w̃(0), shape (directions, size), size = 4 n."""
+        """The unit directions of w̃(0), shape (directions, size), size = 4 n.
+
+        Parameters
+        ----------
+        size : int
+            Dimension of w̃, 4 n [count].
+        """
         rng = np.random.default_rng(self.seed)
         vectors = rng.standard_normal((self.directions, size))
         return vectors / np.linalg.norm(vectors, axis=1, keepdims=True)
 
     def chunks(self, indices, size: int) -> list[list[int]]:
-        """``indices`` cut into lists of at most ``size`` runs, each of one k1 value."""
+        """``indices`` cut into lists of at most ``size`` runs, each of one k1 value.
+
+        Parameters
+        ----------
+        indices : iterable of int
+            Run indices [index].
+        size : int
+            Most runs per list [count].
+        """
         per_k1 = len(self.radii) * self.directions
         groups: dict[int, list[int]] = {}
         for index in sorted(indices):
@@ -326,7 +348,7 @@ class SweepPlan:
         """A JSON-serialisable description; :meth:`from_description` inverts it.
 
         An example's holds its name as ``robot``; a robot plan's holds the robot's
-        description as ``robot`` and ``gains`` (:meth:`ObserverGains.describe`) and
+        description as ``robot`` and ``gains`` (:meth:`flexobs.ObserverGains.describe`) and
         ``reference`` (the reference's description).
         """
         out = {}
@@ -360,7 +382,7 @@ class SweepPlan:
             For unknown entries, or a robot whose rebuilt fingerprint differs from the
             recorded one (its URDF file changed, for instance).
         ModelError
-            If the robot cannot be rebuilt (:func:`~flexobs.model.registry.robot_from_description`).
+            If the robot cannot be rebuilt (:func:`flexobs.model.registry.robot_from_description`).
         """
         if not isinstance(description, dict):
             raise ArgumentTypeError(
@@ -383,7 +405,13 @@ class SweepPlan:
         return cls(**values)
 
     def differences(self, description: dict) -> list[str]:
-        """What differs between this plan and ``description`` (another plan's), in words."""
+        """What differs between this plan and ``description`` (another plan's), in words.
+
+        Parameters
+        ----------
+        description : dict
+            Another plan's :meth:`describe`.
+        """
         mine = self.describe()
         out = []
         for name, value in mine.items():

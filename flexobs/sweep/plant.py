@@ -49,7 +49,7 @@ class PlantEnvelope:
     q1_allowance : numpy.ndarray, shape (n,)
         The allowance [rad or m].
     samples : int
-        Times sampled.
+        Times sampled [count].
     spacing : float
         Largest gap h between them [s].
     t_final : float
@@ -148,7 +148,13 @@ class PlantRun:
         out[n:] = self.reference.evaluate(t).reshape(-1)
 
     def time_terms(self, t: float) -> np.ndarray:
-        """(w(t), qd, qd', qd'') at ``t`` [s], shape (4 n,): an internal buffer."""
+        """(w(t), qd, qd', qd'') at ``t`` [s], shape (4 n,): an internal buffer.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         return self._table.evaluate(t, self._time_values)
 
     def state_into(
@@ -165,7 +171,8 @@ class PlantRun:
         u : numpy.ndarray, shape (n,)
             Motor torque [N·m].
         terms : numpy.ndarray, shape (4 n,), optional
-            :meth:`time_terms` at ``t`` when the caller has them already.
+            :meth:`time_terms` at ``t`` when the caller has them already
+            [N·m, rad, rad/s, rad/s²].
         """
         n = self.n
         state[:] = self._dense(t)
@@ -184,7 +191,7 @@ class PlantRun:
         Parameters
         ----------
         samples : int
-            Evenly spaced times over [0, t_final], >= 2; the solver's steps are added.
+            Evenly spaced times over [0, t_final], >= 2 [count]; the solver's steps are added.
 
         Returns
         -------
@@ -219,5 +226,11 @@ class PlantRun:
         )
 
     def states(self, t: np.ndarray) -> np.ndarray:
-        """Plant states at the times ``t`` (N,), shape (N, 4 n)."""
+        """Plant states at the times ``t`` (N,), shape (N, 4 n) [rad, rad/s, rad, rad/s].
+
+        Parameters
+        ----------
+        t : numpy.ndarray, shape (N,)
+            Times [s].
+        """
         return np.ascontiguousarray(self._dense(np.asarray(t, dtype=float)).T)

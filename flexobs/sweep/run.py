@@ -30,19 +30,20 @@ class SweepResult:
     records : dict
         Run index -> record, every finished run (those of an earlier, resumed, session too).
     summaries : list of K1Summary
-        Per k1 (:func:`~flexobs.sweep.summary.summarise`).
+        Per k1 (:func:`flexobs.sweep.summary.summarise`).
     path : pathlib.Path
         The sweep file.
     new_runs : int
-        Runs computed in this call.
+        Runs computed in this call [count].
     wall_time : float
         Wall time of this call's runs [s].
     certificates : dict
-        k1 -> :func:`~flexobs.sweep.summary.certified_radii` (empty without certificates).
+        k1 -> :func:`flexobs.sweep.summary.certified_radii` (empty without certificates).
     certificate_inputs : dict or None
         What the certificates were computed for: ``alpha1`` [rad/s] with ``alpha1_source``,
         the joint box ``lower``, ``upper`` [rad or m] with ``box_source``, and the plant run's
-        ``envelope`` (:meth:`PlantEnvelope.describe`); None without certificates.
+        ``envelope`` (:meth:`flexobs.sweep.plant.PlantEnvelope.describe`); None without
+        certificates.
     """
 
     plan: SweepPlan
@@ -157,7 +158,7 @@ def run_sweep(
         Carry on the sweep in ``out``, skipping finished runs; refused (ArgumentError naming
         what differs) if ``out`` holds another sweep, ResultFileError if it is no sweep file.
     workers : int, optional
-        Local worker processes (default os.cpu_count()); ignored with ``scheduler``.
+        Local worker processes (default os.cpu_count()) [count]; ignored with ``scheduler``.
     scheduler : str, optional
         Address of a Dask scheduler, ``tcp://HOST:PORT``: the runs are its tasks.
     progress : bool

@@ -3,10 +3,10 @@
 Line 1 is ``{"format": "flexobs-sweep", "format_version": 2, "flexobs_version": ...,
 "plan": SweepPlan.describe(), "robot": name, "robot_fingerprint": ..., "gains": ...,
 "directions": [...]}``, and for a plan of one's own robot also ``"reference": ...`` (its plan
-holds the robot's description, the gains and the reference, :func:`~.run.sweep_header`);
-every further line is one run's record (:meth:`SweepContext.run`), written and flushed as
-soon as the run is back, so that an interrupted sweep loses nothing. A cut last line (the
-process killed while writing) is ignored on reading.
+holds the robot's description, the gains and the reference, :func:`.run.sweep_header`);
+every further line is one run's record (:meth:`flexobs.sweep.SweepContext.run`), written
+and flushed as soon as the run is back, so that an interrupted sweep loses nothing. A cut last
+line (the process killed while writing) is ignored on reading.
 
 Format version 2 (version 1's records meant something else): the divergence limit is relative
 to the start's size, max|ξ - x| > divergence_limit × max(1, max|ξ(0) - x(0)|), and a run stops
@@ -30,6 +30,11 @@ FORMAT_VERSION = 2
 
 def read_sweep(path: str | Path) -> tuple[dict, dict[int, dict]]:
     """The header and the records (by run index) of a sweep file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The sweep file.
 
     Raises
     ------
@@ -94,12 +99,19 @@ class SweepFile:
             self.write(header)
 
     def write(self, record: dict) -> None:
-        """One JSON line, flushed to the operating system."""
+        """One JSON line, flushed to the operating system.
+
+        Parameters
+        ----------
+        record : dict
+            A JSON-serialisable record.
+        """
         self._file.write(json.dumps(record, allow_nan=False) + "\n")
         self._file.flush()
         os.fsync(self._file.fileno())
 
     def close(self) -> None:
+        """Close the file."""
         self._file.close()
 
     def __enter__(self) -> SweepFile:

@@ -7,7 +7,7 @@ plan's directions, reaches at least the first and not in every direction to the 
 certified radii are those of :func:`flexobs.theory.certify` with ``bound="paper"`` (Theorem 1,
 bound (21)) and ``bound="sharp"``, for the plant run the sweep integrates: α1 is that run's peak
 link speed ‖q1'(t)‖ (with the allowance between samples of
-:class:`~flexobs.sweep.plant.PlantEnvelope`), and the robot bounds hold over the joint box that
+:class:`flexobs.sweep.plant.PlantEnvelope`), and the robot bounds hold over the joint box that
 contains both the URDF range and the run's q1(t) (:func:`certificate_box`).
 """
 
@@ -39,17 +39,17 @@ class K1Summary:
     k1 : float
         [1/s].
     runs, converged : int
-        Runs recorded and how many converged.
+        Runs recorded and how many converged [count].
     measured_radius : float or None
-        Largest radius up to which every sampled run converged; None if one failed at the
-        smallest radius.
+        Largest radius ‖w̃(0)‖ up to which every sampled run converged [rad, rad/s]; None if
+        one failed at the smallest radius.
     first_failure : float or None
-        Smallest radius at which a run did not converge; None if all converged.
+        Smallest radius at which a run did not converge [rad, rad/s]; None if all converged.
     median_rate : float or None
         Median exponential rate of the converged runs [1/s].
     paper_radius, sharp_radius : float or None
-        Certified radii (may be inf; 0 when the certificate covers no region); None when no
-        certificate could be computed.
+        Certified radii [rad, rad/s] (may be inf; 0 when the certificate covers no region);
+        None when no certificate could be computed.
     paper_holds, sharp_holds : bool or None
         Whether the certificate's conditions hold.
     complete : bool
@@ -84,7 +84,7 @@ def certificate_box(robot, envelope) -> tuple:
     ----------
     robot : ElasticRobot
     envelope : PlantEnvelope
-        Of the plant run (:meth:`PlantRun.envelope`).
+        Of the plant run (:meth:`flexobs.sweep.plant.PlantRun.envelope`).
 
     Returns
     -------
@@ -105,7 +105,15 @@ def certificate_box(robot, envelope) -> tuple:
 
 
 def certificate_bounds(robot, envelope):
-    """:func:`flexobs.theory.robot_bounds` over :func:`certificate_box` (cached there)."""
+    """:func:`flexobs.theory.robot_bounds` over :func:`certificate_box` (cached there).
+
+    Parameters
+    ----------
+    robot : ElasticRobot
+        The robot.
+    envelope : PlantEnvelope
+        Of the plant run (:meth:`flexobs.sweep.plant.PlantRun.envelope`).
+    """
     from ..theory import robot_bounds
 
     lower, upper = certificate_box(robot, envelope)
@@ -125,7 +133,8 @@ def certified_radii(robot, gains, envelope) -> dict:
     gains : ObserverGains
         With the k1 of the entry.
     envelope : PlantEnvelope
-        Peak link speed and q1 range of the plant run (:meth:`PlantRun.envelope`).
+        Peak link speed and q1 range of the plant run
+        (:meth:`flexobs.sweep.plant.PlantRun.envelope`).
     """
     try:
         from ..theory import certify
@@ -154,7 +163,14 @@ BOUNDS = ("paper", "sharp")
 def summarise(plan, records: dict, certificates: dict | None = None) -> list[K1Summary]:
     """One :class:`K1Summary` per k1 of ``plan`` from its ``records`` (by run index).
 
-    ``certificates`` maps k1 to the output of :func:`certified_radii` (missing: None).
+    Parameters
+    ----------
+    plan : SweepPlan
+        The sweep.
+    records : dict of int to dict
+        Run index -> record.
+    certificates : dict, optional
+        k1 -> the output of :func:`certified_radii` (missing: None).
     """
     certificates = certificates or {}
     per_k1 = len(plan.radii) * plan.directions
@@ -207,7 +223,13 @@ def _number(value) -> str:
 
 
 def format_table(summaries: list[K1Summary]) -> str:
-    """A Markdown table: k1, runs, converged, measured radius, first failure, certified radii."""
+    """A Markdown table: k1, runs, converged, measured radius, first failure, certified radii.
+
+    Parameters
+    ----------
+    summaries : list of K1Summary
+        One row each.
+    """
     header = (
         "| k1 [1/s] | runs | converged | measured radius | first failure | median rate [1/s] "
         "| paper radius | sharp radius |\n"
@@ -238,8 +260,17 @@ def write_summary(
 ) -> Path:
     """Write the summaries as CSV (``.csv``) or JSON (anything else); returns the path.
 
-    ``certificate_inputs`` (:attr:`SweepResult.certificate_inputs`: α1, its source and the
-    joint box of the certificates) goes into the JSON; the CSV has α1 per row.
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file to write.
+    summaries : list of K1Summary
+        The rows.
+    plan : SweepPlan
+        The sweep.
+    certificate_inputs : dict, optional
+        :attr:`flexobs.sweep.SweepResult.certificate_inputs` (α1, its source and the joint box
+        of the certificates), written into the JSON; the CSV has α1 per row.
     """
     path = Path(path)
     rows = [{k: _json_value(v) for k, v in asdict(s).items()} for s in summaries]

@@ -201,6 +201,8 @@ class RobotBounds:
     box : str
         Where the joint range came from: ``"URDF limits"`` or ``"given"`` (``lower=``,
         ``upper=`` of :func:`robot_bounds`, with the URDF range where one was not given).
+    sample_set : SampleSet or None
+        The configurations evaluated, kept for the sharp certificate.
     """
 
     robot_name: str
