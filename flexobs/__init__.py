@@ -18,7 +18,8 @@ robots" on Pinocchio models of the rigid links. It is grouped by concept, and da
                          plant run, on local processes or a Dask cluster
     flexobs.viewer       meshcat replay
     flexobs.paper        the paper's examples (also flexobs.examples), reproduction, figures
-    flexobs.cli          the ``flexobs`` command
+    flexobs.compare      every estimator on the same sampled logs of both examples
+    flexobs.cli          the flexobs command
 
 The public API is at the top level (``flexobs.Observer``, ``flexobs.simulate``, ...).
 """
