@@ -209,6 +209,9 @@ def test_bounds_over_a_given_box_hold_there_and_are_cached_by_it(puma) -> None:
     assert described["box"] == "given" and described["upper"][1] == 1.2
     assert robot_bounds(puma, samples=500, upper=wide) is bounds  # the box is in the key
     assert robot_bounds(puma, samples=500) is not bounds
+    other = wide.copy()
+    other[1] = 1.1
+    assert robot_bounds(puma, samples=500, upper=other).upper[1] == 1.1
     # Safe over that box: 3000 uniform configurations of it (another generator) with a random
     # speed direction each, at least 100 of them beyond the URDF range of joint 2.
     rng = np.random.default_rng(7)

@@ -416,6 +416,10 @@ def test_certificates_are_for_the_plant_run_the_sweep_integrates(tmp_path):
     expected = np.max(np.linalg.norm(acceleration, axis=1)) * envelope.spacing
     assert envelope.speed_allowance == pytest.approx(expected, rel=1e-2)
     assert envelope.alpha1 > 1.2 * np.max(np.linalg.norm(fine.reference[:, 1], axis=1))
+    # q1's allowance: twice max|q1_j'| × h / 2, per joint
+    np.testing.assert_allclose(
+        envelope.q1_allowance, np.max(np.abs(fine.q1_dot), axis=0) * envelope.spacing, rtol=1e-2
+    )  # the two grids' peaks of |q1_j'|: up to 0.3 % apart on the wrist's fast small speeds
     urdf_lower, urdf_upper, _ = joint_box(context.robot)
     lower, upper = certificate_box(context.robot, envelope)
     assert np.all(lower <= urdf_lower) and np.all(upper >= urdf_upper)

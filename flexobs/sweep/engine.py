@@ -360,7 +360,7 @@ class SweepContext:
                     f"{plan.divergence_limit:g} x max(1, max|xi(0) - x(0)|)"
                 )
         except _EvaluationLimitError:
-            status_code, nfev = -1, budget
+            status_code, nfev = -1, evaluations[0] - 1  # the one over the budget is not done
             message = (
                 f"stopped after max_evaluations = {budget} right-hand-side evaluations "
                 "before t_final"
