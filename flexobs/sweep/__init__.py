@@ -4,10 +4,11 @@
 its gains and reference; k1 values, radii and directions of w̃(0)),
 :func:`run_sweep` runs it (local processes or a Dask cluster) into a JSON-lines file,
 :func:`summarise` gives the measured radius per k1 beside the certified ones, and
-:func:`plot_sweep` draws them against k1.
+:func:`plot_sweep` draws them against k1. :class:`SweepWarning` says when t_final is too short
+for the convergence test.
 """
 
-from .engine import RUN_STATUSES, SweepContext
+from .engine import RUN_STATUSES, SweepContext, SweepWarning
 from .figures import plot_sweep
 from .plan import SWEEP_ROBOTS, SweepPlan, geometric_radii
 from .run import SweepResult, run_sweep
@@ -18,6 +19,7 @@ __all__ = [
     "SweepPlan",
     "SweepContext",
     "SweepResult",
+    "SweepWarning",
     "K1Summary",
     "SWEEP_ROBOTS",
     "RUN_STATUSES",
