@@ -321,6 +321,7 @@ def test_cli_sweeps_a_registry_robot_and_refuses_a_changed_one(tmp_path, capsys)
     summary = json.loads((tmp_path / "s.json").read_text())["summary"]
     assert [row["k1"] for row in summary] == [10.0, 100.0]
     assert all(row["sharp_radius"] is not None for row in summary)  # certified for the UR5
+    capsys.readouterr()  # run_sweep's SweepWarning (t_final 0.5 s), if no filter caught it
     changed = [a if a != "2000" else "2500" for a in UR5]
     assert main(["sweep", *changed, "--out", str(out), "--resume"]) == 2
     error = capsys.readouterr().err
