@@ -86,7 +86,15 @@ from .simulation.controller import (
     ZeroController,
 )
 from .simulation.sampled import SensorRun, record
-from .sweep import K1Summary, SweepPlan, SweepResult, plot_sweep, read_sweep, run_sweep
+from .sweep import (
+    K1Summary,
+    SweepPlan,
+    SweepResult,
+    SweepWarning,
+    plot_sweep,
+    read_sweep,
+    run_sweep,
+)
 from .theory import Certificate, LyapunovTrace, RobotBounds, certify, lyapunov_trace, robot_bounds
 from .theory.figures import plot_lyapunov
 from .viewer import ReplayScene, build_scene, replay
@@ -175,6 +183,7 @@ __all__ = [
     "StreamingObserver",
     "SweepPlan",
     "SweepResult",
+    "SweepWarning",
     "TrackingController",
     "URDFError",
     "ZeroController",

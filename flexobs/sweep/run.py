@@ -77,7 +77,7 @@ def sweep_header(plan: SweepPlan, robot, gains, reference=None) -> dict:
         robot plan the robot's description, gains and reference), ``robot`` (name),
         ``robot_fingerprint``, ``gains``, ``directions`` and, for a robot plan, ``reference``.
     """
-    from .. import __version__
+    from .._version import __version__
 
     header = {
         "format": FORMAT,
