@@ -52,9 +52,8 @@ def puma_design(puma_case):
     return design_gains(case.robot, sensors)
 
 
-def _check_constraints(robot, design: GainDesign, rate: float, h: float, margin: float) -> None:
-    """(17), (22), the rate and the stable period, each recomputed independently."""
-    gains = design.gains
+def check_conditions_17_22(robot, gains) -> None:
+    """(17) in its general form and (22), recomputed independently of the gains' own checks."""
     m = gains.matrices(robot.K, robot.B3)
     P1, P3, P4 = (gains.matrix(name, robot.nv) for name in ("P1", "P3", "P4"))
     H11, H31, H32 = (gains.matrix(name, robot.nv) for name in ("H11", "H31", "H32"))
@@ -70,7 +69,13 @@ def _check_constraints(robot, design: GainDesign, rate: float, h: float, margin:
     for matrix in (P1, P3, P4, H11.T @ P1 + P1 @ H11, H32.T @ P3 + P3 @ H32):
         assert np.min(np.linalg.eigvalsh(0.5 * (matrix + matrix.T))) > 0
     assert gains.k1 > 0 and gains.k2 > 0
-    # the rate and the stability, from the lead's prediction and the period bound
+
+
+def _check_constraints(robot, design: GainDesign, rate: float, h: float, margin: float) -> None:
+    """(17), (22), the rate and the stable period, each recomputed independently."""
+    gains = design.gains
+    check_conditions_17_22(robot, gains)
+    # the rate and the stability, from the noise prediction's recursion and the period bound
     again = predict_error(robot, gains, flexobs.Sensors.ideal(1.0 / h), sample_period=h)
     assert again.spectral_radius < 1.0
     assert again.slowest_rate >= rate

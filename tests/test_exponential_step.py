@@ -32,6 +32,7 @@ from flexobs.simulation.sampled import record
 TESTS_DIR = Path(__file__).resolve().parent
 if str(TESTS_DIR) not in sys.path:  # the linear gantry and its gains live beside this file
     sys.path.insert(0, str(TESTS_DIR))
+from test_design import check_conditions_17_22  # noqa: E402
 from test_streaming_observer import GANTRY_GAINS, gantry  # noqa: E402
 
 H = 1e-3  # [s], the comparison's 1 kHz
@@ -202,21 +203,7 @@ def pendulum():
 def _check_constraints(robot, design, rate: float) -> None:
     """(17), (22), the rate and the stability, recomputed independently of the design."""
     gains = design.gains
-    m = gains.matrices(robot.K, robot.B3)
-    P1, P3, P4 = (gains.matrix(name, robot.nv) for name in ("P1", "P3", "P4"))
-    H11, H31, H32 = (gains.matrix(name, robot.nv) for name in ("H11", "H31", "H32"))
-    # (17), against the general forms; exact up to rounding of one solve
-    np.testing.assert_allclose(m.H21, P1, rtol=1e-12)
-    np.testing.assert_allclose(m.H22, robot.K, rtol=1e-12)
-    np.testing.assert_allclose(m.H12, -np.linalg.inv(P1) @ H31.T @ P3, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(
-        m.H42, np.linalg.inv(P4) @ P3 - np.linalg.inv(robot.B3) @ robot.K, rtol=1e-9, atol=1e-9
-    )
-    assert not np.any(m.H41)
-    # (22): Q1 = 2 P1 H11, Q2 = 2 P3 H32 positive definite; the P's positive definite
-    for matrix in (P1, P3, P4, H11.T @ P1 + P1 @ H11, H32.T @ P3 + P3 @ H32):
-        assert np.min(np.linalg.eigvalsh(0.5 * (matrix + matrix.T))) > 0
-    assert gains.k1 > 0 and gains.k2 > 0
+    check_conditions_17_22(robot, gains)
     # rate and stability: the continuous error dynamics at rest over the joint range (for the
     # exponential step the discrete rate is the continuous one, -max Re λ)
     observer = flexobs.Observer(robot, gains, ConstantReference(np.zeros(robot.nv)))
