@@ -12,6 +12,8 @@ Chromium; they skip, saying so, when it is missing, except under CI=true, where 
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
@@ -114,3 +116,16 @@ def coupled_ur5(ur5: flexobs.ElasticRobot) -> flexobs.ElasticRobot:
 def coupled_robot(request: pytest.FixtureRequest) -> flexobs.ElasticRobot:
     """Each robot with coupled elasticity in turn."""
     return request.getfixturevalue(request.param)
+
+
+@pytest.fixture
+def dask_distributed():
+    """``dask.distributed`` for the tests of the Dask path: a skip outside CI without it, a
+    failure under CI=true (a CI run must test that path)."""
+    try:
+        import dask.distributed
+    except ImportError:
+        if os.environ.get("CI"):
+            raise
+        pytest.skip("dask.distributed is not installed (needed for --scheduler)")
+    return dask.distributed

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import sys
 
 import numpy as np
@@ -194,17 +193,7 @@ def test_local_processes_give_the_records_of_one_process(tmp_path):
     assert _strip(two.records) == _strip(one.records)
 
 
-def _dask():
-    try:
-        import dask.distributed  # noqa: F401
-    except ImportError:
-        if os.environ.get("CI"):
-            raise  # a CI run must test the Dask path
-        pytest.skip("dask.distributed is not installed (needed for --scheduler)")
-
-
-def test_dask_local_cluster_gives_the_same_records(tmp_path):
-    _dask()
+def test_dask_local_cluster_gives_the_same_records(tmp_path, dask_distributed):
     from dask.distributed import LocalCluster
 
     local = run_sweep(SMALL, tmp_path / "local.jsonl", workers=1, certificates=False)
@@ -215,8 +204,7 @@ def test_dask_local_cluster_gives_the_same_records(tmp_path):
     assert _strip(remote.records) == _strip(local.records)
 
 
-def test_unreachable_scheduler_is_one_clear_error(tmp_path):
-    _dask()
+def test_unreachable_scheduler_is_one_clear_error(tmp_path, dask_distributed):
     with pytest.raises(ArgumentError, match="no Dask scheduler answered at 'tcp://127.0.0.1:9'"):
         connect("tcp://127.0.0.1:9", timeout=2.0)
     assert not (tmp_path / "never.jsonl").exists()

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import pickle
 
 import numpy as np
@@ -273,17 +272,9 @@ def test_resume_refuses_another_robot_gains_or_reference(tmp_path, change, messa
 
 
 # ---------------------------------------------------------------------------------- executors
-def _dask():
-    try:
-        import dask.distributed  # noqa: F401
-    except ImportError:
-        if os.environ.get("CI"):
-            raise  # a CI run must test the Dask path
-        pytest.skip("dask.distributed is not installed (needed for --scheduler)")
-
-
-def test_workers_and_a_dask_cluster_of_processes_give_the_records_of_one_process(tmp_path):
-    _dask()
+def test_workers_and_a_dask_cluster_of_processes_give_the_records_of_one_process(
+    tmp_path, dask_distributed
+):
     from dask.distributed import LocalCluster
 
     plan = _tiny(load("double_pendulum", 100.0, 0.01))
