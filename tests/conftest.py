@@ -6,8 +6,7 @@ every machine, so a failure reproduces), no deadline (the first call into Pinocc
 50 examples per property.
 
 Every test runs on every invocation: the whole suite takes about six minutes on 2 cores (the
-notebooks a minute and a half of it) and its longest test about 20 s, so nothing is set aside
-as slow. Tests marked ``browser`` need headless Chromium; they skip, saying so, when it is
+notebooks a minute and a half of it), so nothing is set aside as slow. Tests marked ``browser`` need headless Chromium; they skip, saying so, when it is
 missing, except under CI=true, where they fail.
 """
 
