@@ -133,6 +133,25 @@ def test_observer_derivative_jacobian_is_the_derivative(
     assert_jacobian(jacobian, f, z, "observer")
 
 
+@EXAMPLES
+@given(seed=SEEDS)
+def test_observer_derivative_and_jacobian_is_both_in_one(
+    coupled_robot: ElasticRobot, seed: int
+) -> None:
+    # The exponential step's one call: ξ' as derivative() gives it (the ABA result taken from the
+    # ABA derivatives instead of its own call: rounding, 1e-12 of the largest entry) and the
+    # Jacobian of derivative_jacobian, exactly (the same computation).
+    robot = coupled_robot
+    n = robot.nv
+    _, observer, _, t, state, xi, u = draw(robot, seed)
+    y1, y2 = state[:n], state[2 * n : 3 * n]
+    out = np.empty(4 * n)
+    jacobian = observer.derivative_and_jacobian(t, xi, y1, y2, u, out)
+    expected = observer.derivative(t, xi, y1, y2, u)
+    np.testing.assert_allclose(out, expected, rtol=0, atol=1e-12 * np.abs(expected).max())
+    np.testing.assert_array_equal(jacobian, observer.derivative_jacobian(t, xi, y1, y2, u))
+
+
 # ---------------------------------------------------------------------------------- closed loop
 @pytest.mark.parametrize("feedback", ["state", "estimate"])
 @pytest.mark.parametrize("opaque", [False, True], ids=["affine-controller", "opaque-controller"])

@@ -333,11 +333,11 @@ class StreamingObserver(StreamingEstimator):
         t0 = self.t
         u_end = u if self.torque_hold == "first-order" else self._u
         g = self._scratch
-        observer.derivative_unchecked(t0, self._xi, self._y1, self._y2, self._u, g)
+        # g_k and J_k from one call of ABA's derivatives (which give ABA's result too)
+        jacobian = observer.derivative_and_jacobian(t0, self._xi, self._y1, self._y2, self._u, g)
         g_end = self._g_end
         observer.derivative_unchecked(t, self._xi, y1, y2, u_end, g_end)
         g_end -= g  # Δg_k: the right-hand side's change over the period, linear in s
-        jacobian = observer.derivative_jacobian(t0, self._xi, self._y1, self._y2, self._u)
         augmented = self._augmented
         np.multiply(jacobian[:, :n4], h, out=augmented[:n4, :n4])
         np.multiply(g_end, h, out=augmented[:n4, n4])

@@ -91,6 +91,7 @@ class Observer:
         self._z_estimate = np.zeros(10 * n)  # (ξ, y1, y2, 0, qd, qd', qd'') for (9)
         self._estimate_reference = self._z_estimate[7 * n :].reshape(3, n)
         self._w = np.zeros(6 * n)
+        self._jacobian_scratch = np.zeros(4 * n)  # ξ' that derivative_jacobian does not return
         # Views made once: slicing costs time on the hot path.
         z = self._z
         self._z_xi, self._z_y1, self._z_y2, self._z_u = (
@@ -281,17 +282,44 @@ class Observer:
         u : numpy.ndarray, shape (n,)
             Motor torques [N·m].
         """
+        return self.derivative_and_jacobian(t, xi, y1, y2, u, self._jacobian_scratch)
+
+    def derivative_and_jacobian(self, t: float, xi, y1, y2, u, out: np.ndarray) -> np.ndarray:
+        """ξ' into ``out`` and its Jacobian (as :meth:`derivative_jacobian`), from one call of
+        Pinocchio's ABA derivatives, which also give the ABA result (10.2) needs.
+
+        Unchecked inputs, as for :meth:`derivative_unchecked`.
+
+        Parameters
+        ----------
+        t : float
+            Time [s], at which the reference is evaluated.
+        xi : numpy.ndarray, shape (4 n,)
+            Observer state (ξ1, ξ2, ξ3, ξ4) [rad, rad/s, rad, rad/s].
+        y1, y2 : numpy.ndarray, shape (n,)
+            Measured link and motor positions [rad].
+        u : numpy.ndarray, shape (n,)
+            Motor torques [N·m].
+        out : numpy.ndarray, shape (4 n,)
+            Where to write ξ' [rad/s, rad/s², rad/s, rad/s²].
+
+        Returns
+        -------
+        numpy.ndarray, shape (4 n, 7 n)
+            The Jacobian of ξ' with respect to (ξ, y1, y2, u) (a new array).
+        """
         n = self.n
-        z = self._z
-        z[: 4 * n] = xi
-        z[4 * n : 5 * n] = y1
-        z[5 * n : 6 * n] = y2
-        z[6 * n : 7 * n] = u
-        self._reference_slot[...] = self.reference.evaluate(t)
-        w = self._affine @ z
+        self._z_xi[:] = xi
+        self._z_y1[:] = y1
+        self._z_y2[:] = y2
+        self._z_u[:] = u
+        self._reference_into(t, self._reference_slot)
+        np.dot(self._affine, self._z, out=self._w)
         ddq_dq, ddq_dv, ddq_dtau = pin.computeABADerivatives(
-            self._model, self._data, y1, w[4 * n : 5 * n], w[5 * n :]
+            self._model, self._data, y1, self._w_velocity, self._w_torque
         )
+        out[:] = self._w_xi_dot
+        out[self._xi2] += self._data.ddq  # (10.2): the ABA result, computed with its derivatives
         affine = self._affine[:, : 7 * n]
         jacobian = affine[: 4 * n].copy()
         jacobian[n : 2 * n] += ddq_dv @ affine[4 * n : 5 * n] + ddq_dtau @ affine[5 * n :]
