@@ -90,13 +90,7 @@ def non_negative_integer(text: str) -> int:
     text : str
         The option's value as typed.
     """
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
-    return value
+    return _integer(text, 0, "a whole number >= 0")
 
 
 def positive_integer(text: str) -> int:
@@ -107,12 +101,17 @@ def positive_integer(text: str) -> int:
     text : str
         The option's value as typed.
     """
+    return _integer(text, 1, "a positive integer")
+
+
+def _integer(text: str, smallest: int, expected: str) -> int:
+    """``text`` as an integer of at least ``smallest``; else the argparse error naming it."""
     try:
         value = int(text)
     except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+        value = smallest - 1
+    if value < smallest:
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
     return value
 
 
